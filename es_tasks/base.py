@@ -1,0 +1,98 @@
+"""The task interface every task family implements.
+
+A task evaluates a *batch* of genomes at once, so that cheap simulators can vectorise over
+candidates × episodes and expensive ones can share one policy evaluation per step across the
+batch. Results depend only on the arguments (no hidden global random state), which is what
+lets any evaluator, on any machine, reproduce any candidate's fitness.
+
+Seeding scheme (shared by every task):
+- ``episode_seeds[j]`` alone fixes the initial conditions of episode ``j``; every candidate
+  of a batch given the same seed sees the same initial state (the paper's "same environmental
+  conditions" for all samples of a generation).
+- ``noise_keys[i]`` (one integer per candidate, e.g. derived from run seed, generation and
+  candidate id) keys the candidate's private random stream: action noise and the choice of
+  which episodes feed the observation statistics. The stream of episode ``j`` of candidate
+  ``i`` is ``numpy.random.default_rng([noise_keys[i], episode_seeds[j]])``.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+GENOME_DTYPE = np.float32
+
+
+@dataclass(frozen=True)
+class Normaliser:
+    """Frozen observation normaliser applied as clip((o - mean) / std, ±clip)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+    clip: float = 5.0
+
+
+@dataclass
+class BatchResult:
+    """What a task returns for k candidates × e episodes.
+
+    ``obs_sum``/``obs_sumsq``/``obs_count`` are partial sums of the *raw* observations of the
+    episodes sampled for the running statistics, per candidate, so that the optimizer can merge
+    them in candidate order (deterministic whatever evaluator produced them).
+    """
+
+    episode_returns: np.ndarray  # [k, e] float64
+    episode_steps: np.ndarray  # [k, e] int64
+    behaviour_names: tuple[str, ...]
+    behaviour: np.ndarray  # [k, e, b] float64
+    obs_sum: np.ndarray  # [k, obs_dim] float64
+    obs_sumsq: np.ndarray  # [k, obs_dim] float64
+    obs_count: np.ndarray  # [k] float64
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def fitness(self) -> np.ndarray:
+        """[k] mean return over episodes: the fitness the algorithms maximise."""
+        return self.episode_returns.mean(axis=1)
+
+    @property
+    def steps(self) -> np.ndarray:
+        """[k] environment steps of every episode of each candidate (the paper's budget)."""
+        return self.episode_steps.sum(axis=1)
+
+
+class Task(abc.ABC):
+    """A control problem that evaluates batches of genomes.
+
+    Subclasses set ``name``, ``family``, ``obs_dim``, ``act_dim``, ``behaviour_names`` and
+    ``settings`` (the paper's Table 4 defaults for this problem: ``policy`` spec dict,
+    ``normalise``, ``episodes``, ``action_noise``, ``max_steps``, ``popsize``, ``total_steps``).
+    """
+
+    name: str
+    family: str  # mujoco | pybullet | cartpole | swarm
+    obs_dim: int
+    act_dim: int
+    behaviour_names: tuple[str, ...] = ()
+    settings: dict[str, Any]
+
+    @abc.abstractmethod
+    def evaluate(
+        self,
+        genomes: np.ndarray,
+        policy_spec: dict[str, Any],
+        *,
+        episode_seeds: np.ndarray,
+        noise_keys: np.ndarray,
+        max_steps: int,
+        action_noise: float = 0.0,
+        normaliser: Normaliser | None = None,
+        obs_sample_probability: float = 0.0,
+    ) -> BatchResult:
+        """Evaluate ``genomes`` [k, n] for every seed of ``episode_seeds`` [e].
+
+        ``noise_keys`` [k] key each candidate's private random stream (see module doc).
+        """

@@ -1,0 +1,13 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>es_evaluators</name>
+  <version>0.1.0</version>
+  <description>es_ros2 es_evaluators (installed by pip as part of the es-ros2 distribution).</description>
+  <maintainer email="es-ros2@example.org">es_ros2 developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>es_interfaces</exec_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
