@@ -53,8 +53,6 @@ foreach(_tgt IN LISTS _es_dirs)
   endif()
 endforeach()
 
-install(FILES ${ES_INTERFACE_FILES} DESTINATION share/${PROJECT_NAME}/interfaces)
-
 if(DEFINED SKBUILD)
   # pip also installs what `ros2 run` looks up for the Python packages of the distribution:
   # the ament index marker, share/<pkg>/package.xml and lib/<pkg>/<executable>.

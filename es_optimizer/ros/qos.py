@@ -1,0 +1,31 @@
+"""QoS profiles of the es topics, in one place so that every node agrees.
+
+Large generation messages need RELIABLE delivery (best effort lost half of 680 KB messages on
+loopback); TRANSIENT_LOCAL lets an evaluator that joins late receive the current generation.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: /es/generation and /es/best: the latest value matters, late joiners must get it.
+LATCHED = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: /es/stats: every generation's summary must reach the recorder, none dropped.
+STREAM = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: /es/evaluator_status heartbeats: losing one is harmless.
+HEARTBEAT = QoSProfile(
+    depth=10,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
