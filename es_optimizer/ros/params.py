@@ -23,6 +23,12 @@ _TYPES = {
     str: ParameterType.PARAMETER_STRING,
 }
 _NAMES = {bool: "a bool", int: "an integer", float: "a double", str: "a string"}
+_UNSET = {
+    bool: Parameter.Type.BOOL,
+    int: Parameter.Type.INTEGER,
+    float: Parameter.Type.DOUBLE,
+    str: Parameter.Type.STRING,
+}
 #: Parameters every rclpy (Jazzy) node declares by itself.
 _BUILTIN = frozenset({"use_sim_time", "start_type_description_service"})
 
@@ -33,15 +39,20 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One node parameter: its name, default (which fixes its type) and meaning."""
+    """One node parameter: its name, default (which fixes its type) and meaning.
+
+    A default of None means "derived at run time" (e.g. the task's Table-4 value); such a
+    parameter names its type in ``value_type`` and is declared typed but unset.
+    """
 
     name: str
     default: Any
     description: str
+    value_type: type | None = None
 
     @property
     def type(self) -> type:
-        return type(self.default)
+        return self.value_type or type(self.default)
 
 
 def _coerce(spec: ParamSpec, value: Any) -> Any:
@@ -74,7 +85,10 @@ def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict[str, Any]:
         descriptor = ParameterDescriptor(
             description=spec.description, type=_TYPES[spec.type], dynamic_typing=False
         )
-        node.declare_parameter(spec.name, spec.default, descriptor)
+        if spec.default is None:
+            node.declare_parameter(spec.name, _UNSET[spec.type], descriptor)
+        else:
+            node.declare_parameter(spec.name, spec.default, descriptor)
         values[spec.name] = spec.default
     return values
 

@@ -14,12 +14,13 @@ LATCHED = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-#: /es/stats: every generation's summary must reach the recorder, none dropped.
+#: /es/stats: every generation's summary must reach the recorder, none dropped; a recorder or
+#: monitor that (re)joins late still receives the last thousand generations.
 STREAM = QoSProfile(
-    depth=100,
+    depth=1000,
     history=HistoryPolicy.KEEP_LAST,
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 #: /es/evaluator_status heartbeats: losing one is harmless.

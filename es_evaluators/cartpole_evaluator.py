@@ -1,0 +1,13 @@
+"""`ros2 run es_evaluators cartpole_evaluator`: an evaluator node for the cartpole family."""
+
+import sys
+
+from es_evaluators.evaluator_node import run
+
+
+def main() -> int:
+    return run(["cartpole"])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

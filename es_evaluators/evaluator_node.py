@@ -1,0 +1,251 @@
+"""Evaluator node: pulls leases of candidates, evaluates them as one batch, submits results.
+
+One class serves every simulator family; ``mujoco_evaluator``, ``pybullet_evaluator``,
+``cartpole_evaluator`` and ``swarm_evaluator`` differ only in the family they announce. The
+node keeps the latest /es/generation (latched, so a late joiner gets it), asks
+/es/request_work for as many candidates as its capacity allows, rebuilds them with the
+algorithms' own ``build_candidates`` (through :func:`es_optimizer.run.work.evaluate`) and
+submits the task's results. It also serves ``~/evaluate`` for single explicit genomes
+(post-evaluation, tools) and publishes a heartbeat from a side thread, so that a long batch
+does not look like a dead evaluator.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from es_interfaces.msg import EvaluatorStatus, Generation
+from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from es_optimizer.ros import convert, services
+from es_optimizer.ros.params import ParamSpec, declare_parameters
+from es_optimizer.ros.qos import HEARTBEAT, LATCHED
+from es_optimizer.run.work import GenerationWork, evaluate, task_for
+from es_tasks import policies
+from es_tasks.base import Normaliser
+
+PARAMETERS = [
+    ParamSpec("capacity", 0, "most candidates per lease (0: as many as the optimizer shares)"),
+    ParamSpec("heartbeat_period_s", 1.0, "seconds between heartbeats on /es/evaluator_status"),
+    ParamSpec("wait_s", 0.1, "longest wait between work requests when there is nothing to do"),
+]
+UNLIMITED = 2**31 - 1
+
+
+def default_node_name(family: str) -> str:
+    """``<family>_evaluator_<host>_<pid>``: unique across processes and machines."""
+    host = re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname())
+    return f"{family}_evaluator_{host}_{os.getpid()}"
+
+
+class EvaluatorNode(Node):
+    def __init__(self, families: list[str]) -> None:
+        super().__init__(default_node_name(families[0]),
+                         automatically_declare_parameters_from_overrides=True)
+        params = declare_parameters(self, PARAMETERS)
+        self.families = families
+        self.capacity = params["capacity"] or UNLIMITED
+        self.wait_s = params["wait_s"]
+        self.evaluator_id = self.get_fully_qualified_name()
+        self.latest: Generation | None = None
+        self.work: GenerationWork | None = None
+        self.finished_runs: set[str] = set()
+        self.refused_runs: set[str] = set()
+        self.status = EvaluatorStatus(evaluator_id=self.evaluator_id,
+                                      hostname=socket.gethostname(), pid=os.getpid(),
+                                      families=families, capacity=min(self.capacity, 2**32 - 1),
+                                      state="idle")
+        self._status_lock = threading.Lock()
+        self._busy_steps, self._busy_seconds = 0, 0.0
+        self.create_subscription(Generation, "/es/generation", self.on_generation, LATCHED)
+        self.request_client = self.create_client(RequestWork, "/es/request_work")
+        self.submit_client = self.create_client(SubmitResults, "/es/submit_results")
+        self.create_service(Evaluate, "~/evaluate", self.on_evaluate)
+        self.status_pub = self.create_publisher(EvaluatorStatus, "/es/evaluator_status",
+                                                HEARTBEAT)
+        self._stop = threading.Event()
+        self._heartbeat = threading.Thread(target=self._beat, args=(params["heartbeat_period_s"],),
+                                           daemon=True)
+        self._heartbeat.start()
+        self.get_logger().info(f"{self.evaluator_id} serves {families}")
+
+    # --- heartbeat -----------------------------------------------------------------------
+
+    def _beat(self, period: float) -> None:
+        while not self._stop.wait(period):
+            with self._status_lock:
+                self.status.stamp = convert.stamp(time.time())
+                self.status.steps_per_s = (self._busy_steps / self._busy_seconds
+                                           if self._busy_seconds else 0.0)
+                msg = self.status
+            try:
+                self.status_pub.publish(msg)
+            except Exception:  # context shut down while we slept  # noqa: BLE001
+                return
+
+    def _set_state(self, **fields) -> None:
+        with self._status_lock:
+            for key, value in fields.items():
+                setattr(self.status, key, value)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._heartbeat.join(timeout=2.0)
+
+    # --- generations and leases ----------------------------------------------------------
+
+    def on_generation(self, msg: Generation) -> None:
+        self.latest = msg
+        self.work = None  # converted lazily, once per generation
+
+    def current_work(self) -> GenerationWork | None:
+        if self.latest is None or self.latest.run_id in self.finished_runs:
+            return None
+        if self.work is None:
+            self.work = convert.work_from_msg(self.latest)
+        return self.work
+
+    def pull_once(self) -> bool:
+        """Ask for a lease and evaluate it; True when work was done."""
+        work = self.current_work()
+        if work is None:
+            rclpy.spin_once(self, timeout_sec=self.wait_s)
+            return False
+        request = RequestWork.Request(evaluator_id=self.evaluator_id, families=self.families,
+                                      capacity=self.capacity)
+        reply = services.call(self, self.request_client, request, timeout_s=30.0)
+        if reply.status == RequestWork.Response.STATUS_DONE:
+            self.finished_runs.add(reply.run_id)
+            self.get_logger().info(f"run {reply.run_id} is over")
+            return False
+        if reply.status == RequestWork.Response.STATUS_WRONG_FAMILY:
+            if reply.run_id not in self.refused_runs:
+                self.refused_runs.add(reply.run_id)
+                self.get_logger().error(f"cannot serve run {reply.run_id}: {reply.reason}")
+                self._set_state(state="error", last_error=reply.reason)
+            rclpy.spin_once(self, timeout_sec=1.0)
+            return False
+        if reply.status != RequestWork.Response.STATUS_WORK:
+            rclpy.spin_once(self, timeout_sec=self.wait_s)
+            return False
+        work = self.wait_for_generation(reply.run_id, reply.generation)
+        if work is None:
+            self.get_logger().warning(f"lease {reply.lease_id} is for generation "
+                                      f"{reply.generation} of {reply.run_id}, which never "
+                                      f"arrived; it will expire and be re-issued")
+            return False
+        self.evaluate_lease(work, reply)
+        return True
+
+    def wait_for_generation(self, run_id: str, generation: int,
+                            timeout_s: float = 10.0) -> GenerationWork | None:
+        """The work of (run_id, generation), waiting for its message if the lease came first.
+
+        The lease (a service reply) and the Generation (a topic sample) travel separately, so
+        right after a new generation starts the lease can overtake it.
+        """
+        deadline = time.monotonic() + timeout_s
+        while True:
+            work = self.current_work()
+            if work is not None and work.run_id == run_id and work.generation == generation:
+                return work
+            if time.monotonic() > deadline:
+                return None
+            rclpy.spin_once(self, timeout_sec=0.05)
+
+    def evaluate_lease(self, work: GenerationWork, lease: RequestWork.Response) -> None:
+        self._set_state(state="evaluating", run_id=work.run_id, generation=work.generation)
+        submit = SubmitResults.Request(run_id=work.run_id, generation=work.generation,
+                                       evaluator_id=self.evaluator_id, lease_id=lease.lease_id)
+        submit.candidate_ids = list(lease.candidate_ids)
+        t0 = time.monotonic()
+        try:
+            task = task_for(work.task, work.task_options)
+            result = evaluate(task, work, list(lease.candidate_ids))
+            convert.fill_results(submit, result)
+            steps = int(result.steps.sum())
+        except Exception as exc:  # report, don't die: the optimizer logs and re-issues  # noqa: BLE001
+            submit.error = f"{type(exc).__name__}: {exc}"
+            self.get_logger().error(f"evaluation failed: {submit.error}")
+            steps = 0
+        submit.eval_seconds = time.monotonic() - t0
+        with self._status_lock:
+            self._busy_steps += steps
+            self._busy_seconds += submit.eval_seconds
+            self.status.candidates_done += len(lease.candidate_ids) if not submit.error else 0
+            self.status.steps_done += steps
+            self.status.state = "idle" if not submit.error else "error"
+            self.status.last_error = submit.error
+        reply = services.call(self, self.submit_client, submit, timeout_s=30.0)
+        if not reply.accepted:
+            self.get_logger().warning(f"results for lease {lease.lease_id} not accepted: "
+                                      f"{reply.reason}")
+
+    # --- direct evaluation ---------------------------------------------------------------
+
+    def on_evaluate(self, req: Evaluate.Request, resp: Evaluate.Response) -> Evaluate.Response:
+        t0 = time.monotonic()
+        try:
+            task = task_for(req.task, convert.from_yaml(req.task_options_yaml))
+            if task.family not in self.families:
+                raise ValueError(f"task {req.task} is a {task.family!r} task; this evaluator "
+                                 f"serves {self.families}")
+            spec = convert.from_yaml(req.policy_spec_yaml)
+            expected = policies.num_params(spec, task.obs_dim, task.act_dim)
+            genome = convert.unpacked(req.genome, np.float32)
+            if genome.size != expected:
+                raise ValueError(f"wrong genome length: got {genome.size}, expected {expected} "
+                                 f"for {req.task} with policy {req.policy_spec_yaml}")
+            seeds = convert.unpacked(req.episode_seeds, np.int64)
+            if seeds.size != req.episodes:
+                raise ValueError(f"{seeds.size} episode seeds for {req.episodes} episodes")
+            normaliser = (Normaliser(convert.unpacked(req.obs_mean, np.float64),
+                                     convert.unpacked(req.obs_std, np.float64))
+                          if req.normalise else None)
+            result = task.evaluate(genome[None, :], spec, episode_seeds=seeds,
+                                   noise_keys=np.array([req.noise_key], dtype=np.int64),
+                                   max_steps=req.max_steps, action_noise=req.action_noise,
+                                   normaliser=normaliser, obs_sample_probability=0.0)
+            convert.fill_evaluate_response(resp, result)
+            resp.ok = True
+        except Exception as exc:  # a bad request must not kill the evaluator  # noqa: BLE001
+            resp.ok, resp.error = False, f"{type(exc).__name__}: {exc}"
+        resp.eval_seconds = time.monotonic() - t0
+        return resp
+
+
+def run(families: list[str], argv: list[str] | None = None) -> int:
+    """Entry point of every evaluator executable."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = EvaluatorNode(families)
+        last_warning = -1e9
+        while rclpy.ok():
+            try:
+                node.pull_once()
+            except services.ServiceUnavailableError as exc:
+                if time.monotonic() - last_warning > 10.0:
+                    last_warning = time.monotonic()
+                    node.get_logger().warning(f"waiting for the optimizer: {exc}")
+                rclpy.spin_once(node, timeout_sec=node.wait_s)
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except ValueError as exc:
+        print(f"evaluator: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()

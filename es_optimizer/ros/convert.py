@@ -1,0 +1,184 @@
+"""es_interfaces messages ⇄ the ROS-free values of es_optimizer.run and es_tasks.
+
+Arrays cross as ``array.array`` built from raw bytes (rclpy checks a Python sequence element by
+element, which costs seconds for a Humanoid-sized centre) and come back as numpy views.
+"""
+
+from __future__ import annotations
+
+import array
+from typing import Any
+
+import numpy as np
+import yaml
+from builtin_interfaces.msg import Time
+from es_interfaces.msg import Generation, GenerationStats, Policy
+from es_interfaces.srv import Evaluate, SubmitResults
+
+from es_optimizer.algorithms.base import CandidateBatch
+from es_optimizer.run.work import GenerationWork
+from es_tasks.base import BatchResult, Normaliser
+
+_TYPECODES = {np.float64: "d", np.float32: "f", np.int64: "q", np.uint64: "Q", np.uint32: "I"}
+
+
+def packed(values: Any, dtype: type) -> array.array:
+    """``values`` as an array.array of ``dtype``, copied as bytes (no per-element checks)."""
+    out = array.array(_TYPECODES[dtype])
+    out.frombytes(np.ascontiguousarray(values, dtype=dtype).tobytes())
+    return out
+
+
+def unpacked(values: Any, dtype: type) -> np.ndarray:
+    """A message sequence field as a numpy array (a copy, safe to keep)."""
+    return np.frombuffer(values, dtype=dtype).copy() if len(values) else np.zeros(0, dtype)
+
+
+def to_yaml(mapping: dict[str, Any]) -> str:
+    return yaml.safe_dump(mapping, sort_keys=True, default_flow_style=True).strip()
+
+
+def from_yaml(text: str) -> dict[str, Any]:
+    return yaml.safe_load(text) or {}
+
+
+def stamp(seconds: float) -> Time:
+    sec = int(seconds)
+    return Time(sec=sec, nanosec=int((seconds - sec) * 1e9))
+
+
+# --- Generation ---------------------------------------------------------------------------
+
+
+def generation_msg(work: GenerationWork, now_s: float) -> Generation:
+    batch = work.batch
+    msg = Generation(
+        stamp=stamp(now_s), run_id=work.run_id, run_seed=work.run_seed,
+        generation=work.generation, algorithm=work.algorithm, task=work.task,
+        family=work.family, task_options_yaml=to_yaml(work.task_options),
+        policy_spec_yaml=to_yaml(work.policy), num_candidates=batch.num_candidates,
+        num_params=batch.num_params, evaluate_centre=work.evaluate_centre,
+        episodes=len(work.episode_seeds), max_steps=work.max_steps,
+        action_noise=work.action_noise, normalise=work.normaliser is not None,
+        obs_sample_probability=work.obs_sample_probability, steps_used=work.steps_used,
+        step_budget=work.step_budget, lease_timeout_s=work.lease_timeout_s,
+    )
+    msg.centre = packed(batch.centre, np.float64)
+    msg.episode_seeds = packed(work.episode_seeds, np.int64)
+    if batch.seeded:
+        msg.candidate_mode = Generation.MODE_SEEDED
+        msg.sigma = packed(batch.sigma, np.float64)
+        msg.mirrored = batch.mirrored
+        msg.noise_seed, msg.noise_table_size = batch.noise_seed, batch.noise_table_size
+        msg.noise_indices = packed(batch.noise_indices, np.int64)
+    else:
+        msg.candidate_mode = Generation.MODE_EXPLICIT
+        msg.candidates = packed(batch.explicit, np.float32)
+    if work.normaliser is not None:
+        msg.obs_mean = packed(work.normaliser.mean, np.float64)
+        msg.obs_std = packed(work.normaliser.std, np.float64)
+    return msg
+
+
+def work_from_msg(msg: Generation) -> GenerationWork:
+    seeded = msg.candidate_mode == Generation.MODE_SEEDED
+    if msg.candidate_mode not in (Generation.MODE_SEEDED, Generation.MODE_EXPLICIT):
+        raise ValueError(f"unknown candidate_mode {msg.candidate_mode}")
+    batch = CandidateBatch(
+        generation=msg.generation, num_candidates=msg.num_candidates, num_params=msg.num_params,
+        centre=unpacked(msg.centre, np.float64),
+        sigma=unpacked(msg.sigma, np.float64) if seeded else None,
+        mirrored=msg.mirrored, noise_seed=msg.noise_seed, noise_table_size=msg.noise_table_size,
+        noise_indices=unpacked(msg.noise_indices, np.int64) if seeded else None,
+        explicit=None if seeded else unpacked(msg.candidates, np.float32).reshape(
+            msg.num_candidates, msg.num_params),
+    )
+    normaliser = (Normaliser(unpacked(msg.obs_mean, np.float64), unpacked(msg.obs_std, np.float64))
+                  if msg.normalise else None)
+    return GenerationWork(
+        run_id=msg.run_id, run_seed=msg.run_seed, generation=msg.generation,
+        algorithm=msg.algorithm, task=msg.task, task_options=from_yaml(msg.task_options_yaml),
+        family=msg.family, policy=from_yaml(msg.policy_spec_yaml), batch=batch,
+        evaluate_centre=msg.evaluate_centre, episode_seeds=unpacked(msg.episode_seeds, np.int64),
+        max_steps=msg.max_steps, action_noise=float(msg.action_noise), normaliser=normaliser,
+        obs_sample_probability=msg.obs_sample_probability, steps_used=msg.steps_used,
+        step_budget=msg.step_budget, lease_timeout_s=msg.lease_timeout_s,
+    )
+
+
+# --- results ------------------------------------------------------------------------------
+
+
+def fill_results(request: SubmitResults.Request, result: BatchResult) -> None:
+    """Copy a task's BatchResult into a SubmitResults request (arrays row-major)."""
+    k, e = result.episode_returns.shape
+    request.fitness = packed(result.fitness, np.float64)
+    request.episodes = e
+    request.episode_returns = packed(result.episode_returns, np.float64)
+    request.episode_steps = packed(result.episode_steps, np.uint64)
+    request.behaviour_names = list(result.behaviour_names)
+    request.behaviour = packed(result.behaviour, np.float64)
+    request.obs_dim = result.obs_sum.shape[1] if result.obs_sum.ndim == 2 else 0
+    request.obs_sum = packed(result.obs_sum, np.float64)
+    request.obs_sumsq = packed(result.obs_sumsq, np.float64)
+    request.obs_count = packed(result.obs_count, np.float64)
+
+
+def results_arrays(request: SubmitResults.Request, obs_dim: int,
+                   behaviour_count: int) -> dict[str, np.ndarray]:
+    """The arrays of a SubmitResults request, shaped; raises ValueError on any size mismatch."""
+    k, e = len(request.candidate_ids), int(request.episodes)
+    shapes = {
+        "fitness": ((k,), np.float64), "episode_returns": ((k, e), np.float64),
+        "episode_steps": ((k, e), np.uint64), "behaviour": ((k, e, behaviour_count), np.float64),
+        "obs_sum": ((k, obs_dim), np.float64), "obs_sumsq": ((k, obs_dim), np.float64),
+        "obs_count": ((k,), np.float64),
+    }
+    out = {}
+    for name, (shape, dtype) in shapes.items():
+        values = unpacked(getattr(request, name), dtype)
+        if values.size != int(np.prod(shape)):
+            raise ValueError(f"field {name} has {values.size} values, expected "
+                             f"{int(np.prod(shape))} for shape {shape}")
+        out[name] = values.reshape(shape)
+    out["episode_steps"] = out["episode_steps"].astype(np.int64)
+    return out
+
+
+def fill_evaluate_response(response: Evaluate.Response, result: BatchResult) -> None:
+    response.fitness = float(result.fitness[0])
+    response.episode_returns = packed(result.episode_returns[0], np.float64)
+    response.episode_steps = packed(result.episode_steps[0], np.uint64)
+    response.behaviour_names = list(result.behaviour_names)
+    response.behaviour = packed(result.behaviour[0], np.float64)
+
+
+# --- policies and statistics ------------------------------------------------------------
+
+
+def policy_msg(run_id: str, task: str, task_options: dict[str, Any], spec: dict[str, Any],
+               obs_dim: int, act_dim: int, best: Any, behaviour_names: tuple[str, ...],
+               now_s: float) -> Policy:
+    msg = Policy(stamp=stamp(now_s), run_id=run_id, generation=best.generation, task=task,
+                 task_options_yaml=to_yaml(task_options), policy_spec_yaml=to_yaml(spec),
+                 obs_dim=obs_dim, act_dim=act_dim, normalise=best.normaliser is not None,
+                 fitness=best.fitness, behaviour_names=list(behaviour_names))
+    msg.genome = packed(best.genome, np.float32)
+    msg.behaviour = packed(best.behaviour, np.float64)
+    if best.normaliser is not None:
+        msg.obs_mean = packed(best.normaliser.mean, np.float64)
+        msg.obs_std = packed(best.normaliser.std, np.float64)
+    return msg
+
+
+def stats_msg(row: dict[str, Any], fitness: np.ndarray, behaviour: np.ndarray,
+              behaviour_names: tuple[str, ...], post_behaviour: np.ndarray) -> GenerationStats:
+    """GenerationStats from a history row (plain scalars) and the generation's arrays."""
+    scalars = {k: v for k, v in row.items() if k in GenerationStats.get_fields_and_field_types()
+               and k != "stamp"}
+    msg = GenerationStats(stamp=stamp(row["stamp"]), **scalars)
+    msg.fitness = packed(fitness, np.float64)
+    msg.behaviour_names = list(behaviour_names)
+    msg.behaviour = packed(behaviour, np.float64)
+    msg.post_eval_behaviour = packed(post_behaviour, np.float64)
+    return msg

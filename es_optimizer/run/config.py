@@ -1,0 +1,164 @@
+"""The parameters of a run and how they resolve against the task's Table-4 defaults.
+
+The optimizer node declares exactly :data:`PARAMETERS`; a params file sets any of them. A
+parameter left unset (default None) takes the task's setting from the paper's Table 4
+(``task.settings``), so ``params/hopper.yaml`` only has to say what differs, and a shortened
+demo only has to override ``total_steps``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from es_optimizer.ros.params import ParamSpec
+
+#: Post-evaluation episodes when the task does not say (the paper's Table 3 uses 3).
+DEFAULT_POST_EVAL_EPISODES = 3
+
+PARAMETERS: list[ParamSpec] = [
+    ParamSpec("task", "", "es_tasks registry name, e.g. pybullet/Ant (required)"),
+    ParamSpec("task_options", "{}", "YAML mapping of task options, e.g. '{reward: es}'"),
+    ParamSpec("algorithm", "openai_es", "openai_es | cma_es | xnes | snes"),
+    ParamSpec("algorithm_options", "{}", "YAML mapping of extra algorithm options "
+              "(e.g. '{stepsize: 0.01, weight_decay: 0.0}')"),
+    ParamSpec("seed", 1, "run seed: algorithm, episodes and noise all derive from it"),
+    ParamSpec("popsize", None, "candidates per generation (unset: Table 4)", int),
+    ParamSpec("sigma", None, "initial/perturbation std (unset: the algorithm's default)", float),
+    ParamSpec("total_steps", None, "environment-step budget of the run (unset: Table 4)", int),
+    ParamSpec("episodes", None, "episodes per evaluation (unset: Table 4)", int),
+    ParamSpec("max_steps", None, "episode length limit in steps (unset: Table 4)", int),
+    ParamSpec("action_noise", None, "std of Gaussian action noise (unset: Table 4)", float),
+    ParamSpec("normalise", None, "observation normalisation (unset: Table 4)", bool),
+    ParamSpec("policy", "{}", "YAML mapping merged over the task's policy spec"),
+    ParamSpec("post_eval_episodes", None, "episodes of the per-generation post-evaluation", int),
+    ParamSpec("evaluate_centre", True, "also evaluate the centre each generation (authors' "
+              "OpenAI-ES does); it competes for post-evaluation"),
+    ParamSpec("obs_sample_probability", 0.01, "probability an episode feeds the normaliser"),
+    ParamSpec("max_generations", 0, "stop after this many generations (0: only the budget)"),
+    ParamSpec("run_id", "", "name of the run directory under runs_dir (empty: generated)"),
+    ParamSpec("runs_dir", "runs", "where runs/<run_id>/ (checkpoint, bag, policy) live"),
+    ParamSpec("resume", False, "continue runs/<run_id> from its checkpoint"),
+    ParamSpec("lease_timeout_s", 60.0, "seconds before a lease is re-issued to another evaluator"),
+    ParamSpec("heartbeat_timeout_s", 5.0, "an evaluator silent this long counts as gone"),
+    ParamSpec("wait_for_recorder", False, "publish generation 0 only once a recorder "
+              "subscribes to /es/stats (es-evolve sets it when it starts one)"),
+    ParamSpec("log_interval_s", 2.0, "at most one progress line per this many seconds"),
+]
+
+
+class ConfigError(ValueError):
+    """A parameter value is invalid; the message names it and what was expected."""
+
+
+def _mapping(name: str, text: str) -> dict[str, Any]:
+    try:
+        value = yaml.safe_load(text) if text.strip() else {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"parameter {name!r} is not valid YAML: {exc}") from exc
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(f"parameter {name!r} must be a YAML mapping, got {text!r}")
+    return value
+
+
+@dataclass
+class RunConfig:
+    """Every setting of a run, resolved (no None left)."""
+
+    task: str
+    task_options: dict[str, Any]
+    family: str
+    algorithm: str
+    algorithm_options: dict[str, Any]
+    seed: int
+    popsize: int
+    total_steps: int
+    episodes: int
+    max_steps: int
+    action_noise: float
+    normalise: bool
+    policy: dict[str, Any]
+    post_eval_episodes: int
+    evaluate_centre: bool
+    obs_sample_probability: float
+    max_generations: int
+    run_id: str
+    runs_dir: str
+    resume: bool
+    lease_timeout_s: float
+    heartbeat_timeout_s: float
+    log_interval_s: float
+    wait_for_recorder: bool
+    sigma: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_yaml(self) -> str:
+        return yaml.safe_dump(self.__dict__, sort_keys=True)
+
+
+def _positive(name: str, value: int | float, minimum: float = 1) -> None:
+    if value < minimum:
+        raise ConfigError(f"parameter {name!r} must be >= {minimum}, got {value}")
+
+
+def resolve(values: dict[str, Any], task: Any) -> RunConfig:
+    """Fill unset ``values`` from ``task.settings`` and check every value's range."""
+    settings = task.settings
+    from es_optimizer import algorithms
+
+    if values["algorithm"] not in algorithms.names():
+        raise ConfigError(f"parameter 'algorithm' is {values['algorithm']!r}; valid: "
+                          f"{', '.join(algorithms.names())}")
+
+    def pick(name: str, key: str | None = None) -> Any:
+        return values[name] if values.get(name) is not None else settings[key or name]
+
+    policy = dict(settings["policy"])
+    policy.update(_mapping("policy", values["policy"]))
+    config = RunConfig(
+        task=values["task"],
+        task_options=_mapping("task_options", values["task_options"]),
+        family=task.family,
+        algorithm=values["algorithm"],
+        algorithm_options=_mapping("algorithm_options", values["algorithm_options"]),
+        seed=int(values["seed"]),
+        popsize=int(pick("popsize")),
+        total_steps=int(pick("total_steps")),
+        episodes=int(pick("episodes")),
+        max_steps=int(pick("max_steps")),
+        action_noise=float(pick("action_noise")),
+        normalise=bool(pick("normalise")),
+        policy=policy,
+        post_eval_episodes=int(values["post_eval_episodes"]
+                               if values.get("post_eval_episodes") is not None
+                               else settings.get("post_eval_episodes", DEFAULT_POST_EVAL_EPISODES)),
+        evaluate_centre=bool(values["evaluate_centre"]),
+        obs_sample_probability=float(values["obs_sample_probability"]),
+        max_generations=int(values["max_generations"]),
+        run_id=values["run_id"],
+        runs_dir=values["runs_dir"],
+        resume=bool(values["resume"]),
+        lease_timeout_s=float(values["lease_timeout_s"]),
+        heartbeat_timeout_s=float(values["heartbeat_timeout_s"]),
+        log_interval_s=float(values["log_interval_s"]),
+        wait_for_recorder=bool(values["wait_for_recorder"]),
+        sigma=values.get("sigma"),
+    )
+    for name in ("popsize", "total_steps", "episodes", "max_steps"):
+        _positive(name, getattr(config, name))
+    _positive("post_eval_episodes", config.post_eval_episodes, 0)
+    _positive("action_noise", config.action_noise, 0)
+    _positive("lease_timeout_s", config.lease_timeout_s, 0.1)
+    if not 0.0 <= config.obs_sample_probability <= 1.0:
+        raise ConfigError("parameter 'obs_sample_probability' must be in [0, 1], got "
+                          f"{config.obs_sample_probability}")
+    if not config.run_id:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        short = config.task.split("/")[-1].lower()
+        config.run_id = f"{short}-{config.algorithm}-s{config.seed}-{stamp}"
+    return config

@@ -1,0 +1,197 @@
+"""One run's scientific state and its generation cycle, without any middleware.
+
+``plan()`` asks the algorithm for a generation and fixes its evaluation conditions;
+``conclude()`` takes every candidate's results (however they were produced), merges the
+observation statistics in candidate order, tells the algorithm and picks the champion to
+post-evaluate; ``record_post_eval()`` keeps the best post-evaluated policy, the run's result.
+The optimizer node and the single-process benchmark drive exactly this class.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from es_optimizer import algorithms
+from es_optimizer.algorithms.base import CandidateBatch
+from es_optimizer.algorithms.candidates import build_candidates
+from es_optimizer.run import seeds
+from es_optimizer.run.config import RunConfig
+from es_tasks import policies
+from es_tasks.base import Normaliser, Task
+from es_tasks.normaliser import RunningStats
+
+STATE_VERSION = 1
+
+
+@dataclass
+class GenerationPlan:
+    """What the evaluators need for one generation (the Generation message, in values)."""
+
+    generation: int
+    batch: CandidateBatch
+    candidate_ids: list[int]  # 0..λ−1, plus λ (the centre) when it is evaluated
+    episode_seeds: np.ndarray
+    normaliser: Normaliser | None
+    steps_used: int
+
+
+@dataclass
+class GenerationResults:
+    """Per-candidate results of one generation, filled in any order, read in id order."""
+
+    num_ids: int
+    episodes: int
+    behaviour_names: tuple[str, ...]
+    obs_dim: int
+    fitness: np.ndarray = field(init=False)
+    episode_returns: np.ndarray = field(init=False)
+    episode_steps: np.ndarray = field(init=False)
+    behaviour: np.ndarray = field(init=False)
+    obs_sum: np.ndarray = field(init=False)
+    obs_sumsq: np.ndarray = field(init=False)
+    obs_count: np.ndarray = field(init=False)
+    filled: np.ndarray = field(init=False)
+    eval_seconds: float = 0.0
+
+    def __post_init__(self) -> None:
+        n, e, b, d = self.num_ids, self.episodes, len(self.behaviour_names), self.obs_dim
+        self.fitness = np.full(n, np.nan)
+        self.episode_returns = np.zeros((n, e))
+        self.episode_steps = np.zeros((n, e), dtype=np.int64)
+        self.behaviour = np.zeros((n, e, b))
+        self.obs_sum, self.obs_sumsq = np.zeros((n, d)), np.zeros((n, d))
+        self.obs_count = np.zeros(n)
+        self.filled = np.zeros(n, dtype=bool)
+
+    def store(self, ids: list[int], *, fitness, episode_returns, episode_steps, behaviour,
+              obs_sum, obs_sumsq, obs_count) -> None:
+        idx = np.asarray(ids, dtype=np.int64)
+        self.fitness[idx] = fitness
+        self.episode_returns[idx] = episode_returns
+        self.episode_steps[idx] = episode_steps
+        self.behaviour[idx] = behaviour
+        self.obs_sum[idx], self.obs_sumsq[idx], self.obs_count[idx] = obs_sum, obs_sumsq, obs_count
+        self.filled[idx] = True
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.filled.all())
+
+
+@dataclass
+class Champion:
+    """The genome a generation sends to post-evaluation, and why."""
+
+    genome: np.ndarray
+    fitness: float
+    source: str  # "centre" or "candidate <id>"
+
+
+@dataclass
+class BestPolicy:
+    generation: int
+    genome: np.ndarray
+    normaliser: Normaliser | None
+    fitness: float
+    behaviour: np.ndarray
+
+
+class Evolution:
+    """A run: algorithm + normaliser statistics + budget + best post-evaluated policy."""
+
+    def __init__(self, config: RunConfig, task: Task) -> None:
+        self.config, self.task = config, task
+        self.num_params = policies.num_params(config.policy, task.obs_dim, task.act_dim)
+        rng = np.random.default_rng(config.seed)
+        x0 = policies.initial_genome(config.policy, task.obs_dim, task.act_dim, rng)
+        options = dict(config.algorithm_options, popsize=config.popsize, seed=config.seed,
+                       x0=np.asarray(x0, dtype=np.float64))
+        if config.sigma is not None:
+            options["sigma"] = config.sigma
+        self.algorithm = algorithms.make(config.algorithm, self.num_params, **options)
+        self.stats = RunningStats(task.obs_dim)
+        self.steps_used = 0
+        self.generation = 0
+        self.best: BestPolicy | None = None
+        self.history: list[dict[str, Any]] = []
+
+    # --- the generation cycle ------------------------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        if self.steps_used >= self.config.total_steps:
+            return True
+        return 0 < self.config.max_generations <= self.generation
+
+    def plan(self) -> GenerationPlan:
+        batch = self.algorithm.ask()
+        ids = list(range(batch.num_candidates + (1 if self.config.evaluate_centre else 0)))
+        return GenerationPlan(
+            generation=self.generation,
+            batch=batch,
+            candidate_ids=ids,
+            episode_seeds=seeds.episode_seeds(self.config.seed, self.generation,
+                                              self.config.episodes),
+            normaliser=self.stats.normaliser() if self.config.normalise else None,
+            steps_used=self.steps_used,
+        )
+
+    def new_results(self, plan: GenerationPlan) -> GenerationResults:
+        return GenerationResults(len(plan.candidate_ids), self.config.episodes,
+                                 tuple(self.task.behaviour_names), self.task.obs_dim)
+
+    def conclude(self, plan: GenerationPlan, results: GenerationResults) -> Champion:
+        """Tell the algorithm, merge statistics (candidate order), count steps, pick champion."""
+        if not results.complete:
+            missing = np.flatnonzero(~results.filled).tolist()
+            raise ValueError(f"generation {plan.generation} lacks results for ids {missing[:10]}")
+        lam = plan.batch.num_candidates
+        self.stats.merge(results.obs_sum, results.obs_sumsq, results.obs_count)
+        self.steps_used += int(results.episode_steps.sum())
+        self.algorithm.tell(results.fitness[:lam])
+        best_id = int(np.argmax(results.fitness[:lam]))
+        champion = Champion(build_candidates(plan.batch, [best_id])[0],
+                            float(results.fitness[best_id]), f"candidate {best_id}")
+        if self.config.evaluate_centre and results.fitness[lam] > champion.fitness:
+            champion = Champion(build_candidates(plan.batch, [lam])[0],
+                                float(results.fitness[lam]), "centre")
+        self.generation += 1
+        return champion
+
+    def record_post_eval(self, plan: GenerationPlan, champion: Champion, fitness: float,
+                         behaviour: np.ndarray, steps: int) -> bool:
+        """Count the post-evaluation's steps; keep the champion if it is the best so far."""
+        self.steps_used += int(steps)
+        if self.best is not None and fitness <= self.best.fitness:
+            return False
+        self.best = BestPolicy(plan.generation, champion.genome.copy(), plan.normaliser,
+                               float(fitness), np.asarray(behaviour, dtype=np.float64))
+        return True
+
+    # --- checkpoints -----------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "version": STATE_VERSION,
+            "config": self.config.__dict__.copy(),
+            "algorithm": self.algorithm.state_dict(),
+            "stats": self.stats.state_dict(),
+            "steps_used": self.steps_used,
+            "generation": self.generation,
+            "best": None if self.best is None else self.best.__dict__.copy(),
+            "history": list(self.history),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state.get("version") != STATE_VERSION:
+            raise ValueError(f"checkpoint version {state.get('version')!r}, "
+                             f"expected {STATE_VERSION}")
+        self.algorithm.load_state_dict(state["algorithm"])
+        self.stats.load_state_dict(state["stats"])
+        self.steps_used = int(state["steps_used"])
+        self.generation = int(state["generation"])
+        self.best = None if state["best"] is None else BestPolicy(**state["best"])
+        self.history = list(state["history"])

@@ -1,0 +1,72 @@
+"""Which candidate ids are handed out to whom, and until when.
+
+Pull-based: an evaluator asks for work and gets a lease of ids with a deadline. An expired
+lease (slow or dead evaluator) puts its ids back in the pool, so a lost evaluator costs time,
+never a generation. Times are passed in, never read here, so the logic is testable.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+
+@dataclass
+class Lease:
+    lease_id: int
+    evaluator_id: str
+    candidate_ids: list[int]
+    deadline: float
+
+
+class LeaseBook:
+    """The ids of one generation that still need a result, and the open leases on them."""
+
+    _ids = itertools.count(1)
+
+    def __init__(self, candidate_ids: list[int], timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.pending: set[int] = set(candidate_ids)  # no result yet
+        self.free: list[int] = sorted(candidate_ids)  # no result and not leased
+        self.leases: dict[int, Lease] = {}
+
+    def expire(self, now: float, dead_evaluators: set[str] = frozenset()) -> list[Lease]:
+        """Return to the pool the ids of leases past their deadline or held by the dead."""
+        gone = [lease for lease in self.leases.values()
+                if lease.deadline <= now or lease.evaluator_id in dead_evaluators]
+        for lease in gone:
+            del self.leases[lease.lease_id]
+            self.free.extend(c for c in lease.candidate_ids if c in self.pending)
+        self.free = sorted(set(self.free))
+        return gone
+
+    def release(self, lease_id: int) -> None:
+        """Give a lease's ids back to the pool now (its results were rejected)."""
+        lease = self.leases.pop(lease_id, None)
+        if lease is not None:
+            self.free = sorted(set(self.free) | (set(lease.candidate_ids) & self.pending))
+
+    def grant(self, evaluator_id: str, capacity: int, alive: int, now: float) -> Lease | None:
+        """Lease up to ``capacity`` ids, sharing the generation fairly among ``alive``
+        evaluators (ceil(total / alive)), lowest ids first. None when nothing is free."""
+        if not self.free:
+            return None
+        share = math.ceil((len(self.pending)) / max(1, alive))
+        take = self.free[: max(1, min(capacity, share))]
+        self.free = self.free[len(take):]
+        lease = Lease(next(self._ids), evaluator_id, take, now + self.timeout_s)
+        self.leases[lease.lease_id] = lease
+        return lease
+
+    def complete(self, lease_id: int, candidate_ids: list[int]) -> list[int]:
+        """Mark results in; return the ids that were still pending (the others are duplicates)."""
+        self.leases.pop(lease_id, None)
+        fresh = [c for c in candidate_ids if c in self.pending]
+        self.pending.difference_update(fresh)
+        self.free = [c for c in self.free if c in self.pending]
+        return fresh
+
+    @property
+    def done(self) -> bool:
+        return not self.pending

@@ -1,0 +1,42 @@
+"""Every random choice of a run derives from (run seed, generation, index) here.
+
+Both the optimizer and the evaluators compute the same integers from the fields of the
+Generation message, which is what makes a candidate's fitness independent of which evaluator
+ran it, how many there were and how often a lease was re-issued.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+#: Offset of the post-evaluation seeds (the authors' code uses seed + 1,000,000).
+POST_EVAL_OFFSET = 1_000_000
+_INT63 = np.uint64(2**63 - 1)
+
+
+def _draw(words: Sequence[int], count: int) -> np.ndarray:
+    state = np.random.SeedSequence([int(w) for w in words]).generate_state(count, dtype=np.uint64)
+    return (state & _INT63).astype(np.int64)
+
+
+def episode_seeds(run_seed: int, generation: int, episodes: int) -> np.ndarray:
+    """[episodes] initial-condition seeds of a generation, shared by all its candidates."""
+    return _draw([run_seed, generation], episodes)
+
+
+def post_eval_seeds(run_seed: int, generation: int, episodes: int) -> np.ndarray:
+    """[episodes] held-out seeds for post-evaluating a generation's champion."""
+    return _draw([run_seed + POST_EVAL_OFFSET, generation], episodes)
+
+
+def noise_keys(run_seed: int, generation: int, candidate_ids: Sequence[int]) -> np.ndarray:
+    """[k] keys of the candidates' private streams (action noise, observation sampling)."""
+    return np.array([_draw([run_seed, generation, int(c), 7], 1)[0] for c in candidate_ids],
+                    dtype=np.int64)
+
+
+def post_eval_noise_key(run_seed: int, generation: int) -> int:
+    """Key of the post-evaluation's private stream."""
+    return int(_draw([run_seed + POST_EVAL_OFFSET, generation, 7], 1)[0])

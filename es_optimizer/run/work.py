@@ -1,0 +1,95 @@
+"""A generation's work as values, and the one function that evaluates any part of it.
+
+:class:`GenerationWork` is the ROS-free twin of the ``es_interfaces/msg/Generation`` message.
+:func:`evaluate` is what every evaluator runs on a lease, and what the single-process
+benchmark runs on a whole generation: candidates are rebuilt with the algorithms' own
+``build_candidates`` and their private streams keyed by (run seed, generation, id), so a
+candidate's result does not depend on who evaluates it or with which other candidates.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import yaml
+
+import es_tasks
+from es_optimizer.algorithms.base import CandidateBatch
+from es_optimizer.algorithms.candidates import build_candidates
+from es_optimizer.run import seeds
+from es_optimizer.run.config import RunConfig
+from es_tasks.base import BatchResult, Normaliser, Task
+
+
+@dataclass(frozen=True)
+class GenerationWork:
+    run_id: str
+    run_seed: int
+    generation: int
+    algorithm: str
+    task: str
+    task_options: dict[str, Any]
+    family: str
+    policy: dict[str, Any]
+    batch: CandidateBatch
+    evaluate_centre: bool
+    episode_seeds: np.ndarray
+    max_steps: int
+    action_noise: float
+    normaliser: Normaliser | None
+    obs_sample_probability: float
+    steps_used: int
+    step_budget: int
+    lease_timeout_s: float
+
+    @property
+    def num_ids(self) -> int:
+        """Candidate ids run 0..num_ids−1; the last is the centre when it is evaluated."""
+        return self.batch.num_candidates + (1 if self.evaluate_centre else 0)
+
+
+def work_of(config: RunConfig, plan: Any) -> GenerationWork:
+    """The work description of an :class:`~es_optimizer.run.evolution.GenerationPlan`."""
+    return GenerationWork(
+        run_id=config.run_id, run_seed=config.seed, generation=plan.generation,
+        algorithm=config.algorithm, task=config.task, task_options=config.task_options,
+        family=config.family, policy=config.policy, batch=plan.batch,
+        evaluate_centre=config.evaluate_centre, episode_seeds=plan.episode_seeds,
+        max_steps=config.max_steps, action_noise=config.action_noise,
+        normaliser=plan.normaliser, obs_sample_probability=config.obs_sample_probability,
+        steps_used=plan.steps_used, step_budget=config.total_steps,
+        lease_timeout_s=config.lease_timeout_s,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_task(name: str, options_yaml: str) -> Task:
+    return es_tasks.make(name, **yaml.safe_load(options_yaml))
+
+
+def task_for(name: str, options: dict[str, Any]) -> Task:
+    """One task instance per (name, options) and process: simulators are costly to build."""
+    return _cached_task(name, yaml.safe_dump(options, sort_keys=True))
+
+
+def evaluate(task: Task, work: GenerationWork, candidate_ids: Sequence[int]) -> BatchResult:
+    """Evaluate the candidates ``candidate_ids`` of ``work``."""
+    ids = [int(c) for c in candidate_ids]
+    bad = [c for c in ids if not 0 <= c < work.num_ids]
+    if bad:
+        raise ValueError(f"candidate ids {bad[:5]} outside 0..{work.num_ids - 1} of generation "
+                         f"{work.generation}")
+    return task.evaluate(
+        build_candidates(work.batch, ids),
+        work.policy,
+        episode_seeds=work.episode_seeds,
+        noise_keys=seeds.noise_keys(work.run_seed, work.generation, ids),
+        max_steps=work.max_steps,
+        action_noise=work.action_noise,
+        normaliser=work.normaliser,
+        obs_sample_probability=work.obs_sample_probability,
+    )

@@ -1,0 +1,122 @@
+"""Helpers of the system tests: start real optimizer, evaluator and recorder processes on an
+isolated DDS domain and read what they leave behind."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+from conftest import REPO
+
+#: A short double-pole run: 6 generations of 10 candidates (+ centre) × 5 episodes.
+SHORT_RUN = {
+    "task": "cartpole/LongDoublePole",
+    "algorithm": "openai_es",
+    "popsize": 10,
+    "episodes": 5,
+    "post_eval_episodes": 5,
+    "max_generations": 6,
+    "total_steps": 100_000_000,
+    "lease_timeout_s": 3.0,
+    "heartbeat_timeout_s": 2.0,
+    "log_interval_s": 0.0,
+}
+#: The same, held until the recorder listens (runs whose bag the test reads).
+RECORDED_RUN = {**SHORT_RUN, "wait_for_recorder": True}
+
+
+def params_file(path: Path, **parameters) -> Path:
+    path.write_text(yaml.safe_dump({"optimizer": {"ros__parameters": parameters}}))
+    return path
+
+
+class System:
+    """The processes of one run; every one is killed when the test ends."""
+
+    def __init__(self, tmp_path: Path, env: dict[str, str]) -> None:
+        self.tmp, self.env = tmp_path, env
+        self.runs = tmp_path / "runs"
+        self.procs: list[subprocess.Popen] = []
+        self.logs: dict[subprocess.Popen, Path] = {}
+
+    def start(self, module: str, *ros_args: str, name: str) -> subprocess.Popen:
+        log = self.tmp / f"{name}.log"
+        args = [sys.executable, "-m", module]
+        if ros_args:
+            args += ["--ros-args", *ros_args]
+        proc = subprocess.Popen(args, env=self.env, cwd=REPO, stdout=open(log, "a"),
+                                stderr=subprocess.STDOUT)
+        self.procs.append(proc)
+        self.logs[proc] = log
+        return proc
+
+    def start_script(self, script: Path, *args: str, name: str) -> subprocess.Popen:
+        log = self.tmp / f"{name}.log"
+        proc = subprocess.Popen([sys.executable, str(script), *args], env=self.env, cwd=REPO,
+                                stdout=open(log, "a"), stderr=subprocess.STDOUT)
+        self.procs.append(proc)
+        self.logs[proc] = log
+        return proc
+
+    def recorder(self) -> subprocess.Popen:
+        return self.start("es_optimizer.recorder_node", "-p", f"runs_dir:={self.runs}",
+                          name="recorder")
+
+    def evaluator(self, index: int, *ros_args: str) -> subprocess.Popen:
+        return self.start("es_evaluators.cartpole_evaluator", *ros_args, name=f"evaluator{index}")
+
+    def optimizer(self, params: Path, *overrides: str, name: str = "optimizer"):
+        args = ["--params-file", str(params)]
+        for item in overrides:
+            args += ["-p", item]
+        return self.start("es_optimizer.optimizer_node", *args, name=name)
+
+    def log(self, proc: subprocess.Popen) -> str:
+        return self.logs[proc].read_text()
+
+    def wait_for(self, proc: subprocess.Popen, text: str, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while text not in self.log(proc):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{text!r} not in log after {timeout} s:\n{self.log(proc)}")
+            if proc.poll() is not None and text not in self.log(proc):
+                raise AssertionError(f"process ended before {text!r}:\n{self.log(proc)}")
+            time.sleep(0.05)
+
+    def finish(self, proc: subprocess.Popen, timeout: float = 120.0) -> int:
+        try:
+            return proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired as exc:
+            raise AssertionError(f"timed out:\n{self.log(proc)}") from exc
+
+    def stop_all(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def run_short(tmp_path: Path, env: dict[str, str], run_id: str, evaluators: int,
+              **extra) -> Path:
+    """A complete SHORT_RUN with ``evaluators`` evaluators and a recorder; returns the bag."""
+    system = System(tmp_path, env)
+    params = params_file(tmp_path / f"{run_id}.yaml", **{**RECORDED_RUN, **extra},
+                         run_id=run_id, runs_dir=str(system.runs))
+    try:
+        system.recorder()
+        for i in range(evaluators):
+            system.evaluator(i)
+        opt = system.optimizer(params)
+        assert system.finish(opt) == 0, system.log(opt)
+    finally:
+        system.stop_all()
+    return system.runs / run_id / "bag"

@@ -1,0 +1,184 @@
+"""The ROS 2 system with real processes over real DDS: optimizer, evaluators, recorder.
+
+Every run is the short double-pole run of tests/system.py; a reference run with one evaluator
+is what the disturbed runs must reproduce exactly (fitness arrays and centres of every
+generation), since a candidate's result depends only on the run's seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from conftest import REPO, isolated_ros_env
+from system import RECORDED_RUN, SHORT_RUN, System, params_file, run_short
+
+from es_optimizer.bag.reader import read_run
+
+GENERATIONS = list(range(SHORT_RUN["max_generations"]))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("reference")
+    return read_run(run_short(tmp, isolated_ros_env(), "ref", evaluators=1))
+
+
+def assert_same_run(run, reference) -> None:
+    assert sorted(set(run.generations)) == GENERATIONS == sorted(set(reference.generations))
+    for g in GENERATIONS:
+        np.testing.assert_array_equal(run.fitness[g], reference.fitness[g], err_msg=f"gen {g}")
+        np.testing.assert_array_equal(run.centres[g], reference.centres[g], err_msg=f"gen {g}")
+    assert run.best.fitness == reference.best.fitness
+    np.testing.assert_array_equal(run.best.genome, reference.best.genome)
+
+
+def test_two_evaluators_and_recorder_finish_and_record_every_generation(tmp_path, reference):
+    run = read_run(run_short(tmp_path, isolated_ros_env(), "two", evaluators=2))
+    assert run.generations == GENERATIONS
+    assert all(len(run.fitness[g]) == SHORT_RUN["popsize"] for g in GENERATIONS)
+    assert run.parameters["task"] == "cartpole/LongDoublePole"
+    assert len([e for e in run.evaluators if "cartpole_evaluator" in e.evaluator_id]) == 2
+    assert run.best is not None and run.best.genome.size == 165
+    assert (tmp_path / "runs/two/checkpoint.pkl").is_file()
+    assert (tmp_path / "runs/two/best_policy.yaml").is_file()
+    assert_same_run(run, reference)
+
+
+def test_three_evaluators_give_identical_results(tmp_path, reference):
+    run = read_run(run_short(tmp_path, isolated_ros_env(), "three", evaluators=3))
+    assert_same_run(run, reference)
+
+
+def test_evaluator_killed_mid_generation(tmp_path, reference):
+    system = System(tmp_path, isolated_ros_env())
+    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="kill",
+                         runs_dir=str(system.runs))
+    try:
+        system.recorder()
+        victim = system.evaluator(0, "-p", "capacity:=1")
+        system.evaluator(1, "-p", "capacity:=1")
+        opt = system.optimizer(params)
+        system.wait_for(opt, "gen     1")
+        victim.send_signal(signal.SIGKILL)
+        assert system.finish(opt) == 0, system.log(opt)
+    finally:
+        system.stop_all()
+    assert_same_run(read_run(system.runs / "kill/bag"), reference)
+
+
+def test_optimizer_killed_and_resumed(tmp_path, reference):
+    system = System(tmp_path, isolated_ros_env())
+    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="resume",
+                         runs_dir=str(system.runs))
+    try:
+        system.recorder()
+        system.evaluator(0)
+        first = system.optimizer(params, name="optimizer_first")
+        system.wait_for(first, "gen     2")
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+        second = system.optimizer(params, "resume:=true", name="optimizer_second")
+        assert system.finish(second) == 0, system.log(second)
+        assert "resumed resume after generation" in system.log(second)
+    finally:
+        system.stop_all()
+    assert_same_run(read_run(system.runs / "resume/bag"), reference)
+
+
+def test_late_evaluator_gets_work_through_ros2_run_paths(tmp_path, ros_env):
+    """No evaluator: the optimizer waits and says so; one started late finishes the run.
+    Both are started through the lib/<pkg>/<exe> files that `ros2 run` resolves."""
+    import subprocess
+    import sys
+
+    prefix = os.path.dirname(os.path.dirname(sys.executable))
+    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 2},
+                         run_id="late", runs_dir=str(tmp_path / "runs"))
+    log = open(tmp_path / "optimizer.log", "w")
+    opt = subprocess.Popen([f"{prefix}/lib/es_optimizer/optimizer", "--ros-args",
+                            "--params-file", str(params)], env=ros_env, cwd=REPO,
+                           stdout=log, stderr=subprocess.STDOUT)
+    evaluator = None
+    try:
+        deadline = time.monotonic() + 60
+        while "waiting for evaluators" not in (tmp_path / "optimizer.log").read_text():
+            assert time.monotonic() < deadline and opt.poll() is None
+            time.sleep(0.1)
+        evaluator = subprocess.Popen([f"{prefix}/lib/es_evaluators/cartpole_evaluator"],
+                                     env=ros_env, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)
+        assert opt.wait(timeout=120) == 0
+    finally:
+        for proc in (opt, evaluator):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    text = (tmp_path / "optimizer.log").read_text()
+    assert "no 'cartpole' evaluator is alive" in text
+    assert "finished late: 2 generations" in text
+
+
+def test_rejections_are_logged_with_reasons(tmp_path, ros_env):
+    system = System(tmp_path, ros_env)
+    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 1},
+                         run_id="reject", runs_dir=str(system.runs))
+    try:
+        opt = system.optimizer(params)
+        bad = system.start_script(REPO / "tests/misbehaving_evaluator.py", name="bad")
+        system.wait_for(bad, '"case": "duplicate"')
+        system.evaluator(0)
+        assert system.finish(bad) == 0, system.log(bad)
+        assert system.finish(opt) == 0, system.log(opt)
+    finally:
+        system.stop_all()
+    replies = {json.loads(line)["case"]: json.loads(line)
+               for line in system.log(bad).splitlines() if line.startswith('{"case"')}
+    expected = {
+        "wrong_run": "run id 'someone-else' is not this run ('reject')",
+        "wrong_generation": "generation 7 is not the one being evaluated (0)",
+        "wrong_count": "wrong candidate count: 1 fitness values for 2 candidate ids",
+        "nan": "non-finite fitness for candidates [0, 1]",
+        "duplicate": "duplicate: every candidate already has a result",
+        "evaluate_wrong_length": "wrong genome length: got 3, expected 165",
+    }
+    for case, reason in expected.items():
+        assert not replies[case]["accepted"], case
+        assert reason in replies[case]["reason"], (case, replies[case])
+    assert replies["good"]["accepted"], replies["good"]
+    log = system.log(opt)
+    for case, reason in expected.items():
+        if case != "evaluate_wrong_length":
+            assert reason in log, (case, log)
+
+
+def test_bad_params_stop_the_optimizer_clearly(tmp_path, ros_env):
+    system = System(tmp_path, ros_env)
+    unknown = params_file(tmp_path / "u.yaml", **SHORT_RUN, popsiz=4)
+    badtask = params_file(tmp_path / "t.yaml", **{**SHORT_RUN, "task": "cartpole/Nope"})
+    try:
+        a = system.optimizer(unknown, name="unknown")
+        b = system.optimizer(badtask, name="badtask")
+        assert system.finish(a) == 2 and system.finish(b) == 2
+    finally:
+        system.stop_all()
+    assert "unknown parameter(s) 'popsiz' for node 'optimizer'; valid parameters:" in \
+        system.log(a)
+    assert "unknown task 'cartpole/Nope'; valid tasks: " in system.log(b)
+    assert "cartpole/LongDoublePole" in system.log(b)
+
+
+def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
+    system = System(tmp_path, ros_env)
+    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 1},
+                         run_id="family", runs_dir=str(system.runs))
+    try:
+        system.optimizer(params)
+        swarm = system.start("es_evaluators.swarm_evaluator", name="swarm")
+        system.wait_for(swarm, "cannot serve run family: run family needs a 'cartpole' "
+                        "evaluator for task cartpole/LongDoublePole")
+    finally:
+        system.stop_all()
