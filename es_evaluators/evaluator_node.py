@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 import rclpy
-from es_interfaces.msg import EvaluatorStatus, Generation
-from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from es_interfaces.msg import EvaluatorStatus, Generation
+from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from es_optimizer.ros import convert, services
 from es_optimizer.ros.params import ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED
@@ -89,7 +89,7 @@ class EvaluatorNode(Node):
                 msg = self.status
             try:
                 self.status_pub.publish(msg)
-            except Exception:  # context shut down while we slept  # noqa: BLE001
+            except Exception:  # context shut down while we slept
                 return
 
     def _set_state(self, **fields) -> None:
@@ -173,7 +173,7 @@ class EvaluatorNode(Node):
             result = evaluate(task, work, list(lease.candidate_ids))
             convert.fill_results(submit, result)
             steps = int(result.steps.sum())
-        except Exception as exc:  # report, don't die: the optimizer logs and re-issues  # noqa: BLE001
+        except Exception as exc:  # report, don't die: the optimizer logs and re-issues
             submit.error = f"{type(exc).__name__}: {exc}"
             self.get_logger().error(f"evaluation failed: {submit.error}")
             steps = 0
@@ -217,7 +217,7 @@ class EvaluatorNode(Node):
                                    normaliser=normaliser, obs_sample_probability=0.0)
             convert.fill_evaluate_response(resp, result)
             resp.ok = True
-        except Exception as exc:  # a bad request must not kill the evaluator  # noqa: BLE001
+        except Exception as exc:  # a bad request must not kill the evaluator
             resp.ok, resp.error = False, f"{type(exc).__name__}: {exc}"
         resp.eval_seconds = time.monotonic() - t0
         return resp

@@ -74,6 +74,12 @@ def node_command(module: str, ros_args: list[str]) -> list[str]:
     return [sys.executable, "-m", module, "--ros-args", *ros_args]
 
 
+def start_logged(command: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
+    """Start ``command`` with its output appended to ``log`` (the child keeps the file)."""
+    with open(log, "a") as out:
+        return subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.STDOUT)
+
+
 def stop(processes: list[subprocess.Popen]) -> None:
     """SIGINT every process still running, then kill whatever ignores it."""
     for proc in processes:
@@ -112,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-recorder", action="store_true", help="do not record a bag")
     parser.add_argument("--network", action="store_true",
                         help="let DDS discovery leave this machine (evaluators elsewhere)")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     if args.evaluators < 0:
         parser.error(f"--evaluators must be >= 0, got {args.evaluators}")
     if not args.params.is_file():
@@ -140,14 +146,14 @@ def main(argv: list[str] | None = None) -> int:
     optimizer = None
     try:
         if not args.no_recorder:
-            helpers.append(subprocess.Popen(
+            helpers.append(start_logged(
                 node_command("es_optimizer.recorder_node",
-                             ["-p", f"runs_dir:={runs_dir}", "-p", f"storage:={args.storage}"]),
-                env=env, stdout=open(logs / "recorder.log", "a"), stderr=subprocess.STDOUT))
+                             ["-p", f"runs_dir:={runs_dir}", "-p", f"storage:={args.storage}",
+                              "-p", f"run_id:={run_id}"]),
+                env, logs / "recorder.log"))
         for i in range(args.evaluators):
-            helpers.append(subprocess.Popen(
-                node_command(f"es_evaluators.{family}_evaluator", []), env=env,
-                stdout=open(logs / f"evaluator_{i}.log", "a"), stderr=subprocess.STDOUT))
+            helpers.append(start_logged(node_command(f"es_evaluators.{family}_evaluator", []),
+                                        env, logs / f"evaluator_{i}.log"))
         ros_args = ["--params-file", str(args.params)]
         if not args.no_recorder:
             overrides.setdefault("wait_for_recorder", "true")

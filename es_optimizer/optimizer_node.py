@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 import rclpy
 import yaml
-from es_interfaces.msg import EvaluatorStatus, Generation, GenerationStats, Policy
-from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 import es_tasks
+from es_interfaces.msg import EvaluatorStatus, Generation, GenerationStats, Policy
+from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from es_optimizer.ros import convert, services
 from es_optimizer.ros.params import ParameterError, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, STREAM
@@ -312,11 +312,11 @@ class OptimizerNode(Node):
             "champion": champion.source,
         }
         self.evolution.history.append(row)
+        if improved:  # before the stats: the recorder closes a bag piece on the stats
+            self.publish_best()
         self.pub_stats.publish(convert.stats_msg(
             row, results.fitness[:lam], results.behaviour[:lam].mean(axis=1),
             tuple(self.task.behaviour_names), post_behaviour))
-        if improved:
-            self.publish_best()
         checkpoint.save(self.checkpoint_path, self.evolution.state_dict())
         self._log_progress(row)
 

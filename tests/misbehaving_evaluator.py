@@ -3,7 +3,8 @@
 It takes one lease and submits, in turn: results for another run id, for another generation,
 with the wrong candidate count, with NaN fitness, then the real results (evaluated with the
 project's own evaluate function) and the same results again (a duplicate). Then it calls
-the first real cartpole evaluator that appears on its ~/evaluate with a genome of the wrong length. Each reply is printed as JSON.
+the ~/evaluate of the first real cartpole evaluator that appears with a genome of the wrong
+length. Each reply is printed as JSON.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ import time
 
 import numpy as np
 import rclpy
-from es_interfaces.msg import Generation
-from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from rclpy.node import Node
 
+from es_interfaces.msg import Generation
+from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from es_optimizer.ros import convert, services
 from es_optimizer.ros.qos import LATCHED
 from es_optimizer.run.work import evaluate, task_for

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import yaml
+
 from conftest import REPO
 
 #: A short double-pole run: 6 generations of 10 candidates (+ centre) × 5 episodes.
@@ -48,16 +49,18 @@ class System:
         args = [sys.executable, "-m", module]
         if ros_args:
             args += ["--ros-args", *ros_args]
-        proc = subprocess.Popen(args, env=self.env, cwd=REPO, stdout=open(log, "a"),
-                                stderr=subprocess.STDOUT)
+        with open(log, "a") as out:
+            proc = subprocess.Popen(args, env=self.env, cwd=REPO, stdout=out,
+                                    stderr=subprocess.STDOUT)
         self.procs.append(proc)
         self.logs[proc] = log
         return proc
 
     def start_script(self, script: Path, *args: str, name: str) -> subprocess.Popen:
         log = self.tmp / f"{name}.log"
-        proc = subprocess.Popen([sys.executable, str(script), *args], env=self.env, cwd=REPO,
-                                stdout=open(log, "a"), stderr=subprocess.STDOUT)
+        with open(log, "a") as out:
+            proc = subprocess.Popen([sys.executable, str(script), *args], env=self.env,
+                                    cwd=REPO, stdout=out, stderr=subprocess.STDOUT)
         self.procs.append(proc)
         self.logs[proc] = log
         return proc

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 import pytest
-from conftest import REPO, isolated_ros_env
 from system import RECORDED_RUN, SHORT_RUN, System, params_file, run_short
 
+from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
 
 GENERATIONS = list(range(SHORT_RUN["max_generations"]))
@@ -99,10 +99,10 @@ def test_late_evaluator_gets_work_through_ros2_run_paths(tmp_path, ros_env):
     prefix = os.path.dirname(os.path.dirname(sys.executable))
     params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 2},
                          run_id="late", runs_dir=str(tmp_path / "runs"))
-    log = open(tmp_path / "optimizer.log", "w")
-    opt = subprocess.Popen([f"{prefix}/lib/es_optimizer/optimizer", "--ros-args",
-                            "--params-file", str(params)], env=ros_env, cwd=REPO,
-                           stdout=log, stderr=subprocess.STDOUT)
+    with open(tmp_path / "optimizer.log", "w") as log:
+        opt = subprocess.Popen([f"{prefix}/lib/es_optimizer/optimizer", "--ros-args",
+                                "--params-file", str(params)], env=ros_env, cwd=REPO,
+                               stdout=log, stderr=subprocess.STDOUT)
     evaluator = None
     try:
         deadline = time.monotonic() + 60

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import yaml
 from builtin_interfaces.msg import Time
+
 from es_interfaces.msg import Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, SubmitResults
-
 from es_optimizer.algorithms.base import CandidateBatch
 from es_optimizer.run.work import GenerationWork
 from es_tasks.base import BatchResult, Normaliser
@@ -111,7 +111,7 @@ def work_from_msg(msg: Generation) -> GenerationWork:
 
 def fill_results(request: SubmitResults.Request, result: BatchResult) -> None:
     """Copy a task's BatchResult into a SubmitResults request (arrays row-major)."""
-    k, e = result.episode_returns.shape
+    _k, e = result.episode_returns.shape
     request.fitness = packed(result.fitness, np.float64)
     request.episodes = e
     request.episode_returns = packed(result.episode_returns, np.float64)

@@ -1,0 +1,189 @@
+"""What the recorder does with each serialized message, free of ROS so it reads as one story.
+
+- The run is fixed by the first optimizer message (Generation, GenerationStats or Policy), or
+  by the ``run_id`` the recorder was given. Heartbeats never fix it: an idle evaluator still
+  reports the run it last worked for. Heartbeats that arrive before the run is known wait in a
+  bounded buffer. Messages of any other run are logged once per run and topic and dropped.
+- The bag is ``<runs_dir>/<run_id>/bag`` (a :class:`PieceBag`); an existing one is appended
+  to, which is what a resumed run needs.
+- The GenerationStats message of generation g completes g, and then the open piece is
+  finalised, so SIGKILL loses nothing of a completed generation. /es/best travels on another
+  topic, so the optimizer's Policy of generation g (published, when the post-evaluated best
+  improved, before the stats) may still arrive just after the stats. The piece therefore
+  stays open after stats g only while that Policy is expected and missing: until it arrives,
+  or ``settle_s`` at most. Messages of generation g+1 received meanwhile join that piece. (A
+  later Generation cannot end the wait: rclpy's executor serves ready subscriptions in their
+  creation order, not in arrival order, so Generation g+1 may be taken before Policy g.)
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import deque
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from rosbags.interfaces import Qos
+
+from .pieces import Log, PieceBag, SilentLog, TopicSpec
+from .typestore import es_typestore, trim_cdr
+
+GENERATION, STATS, BEST, STATUS = "/es/generation", "/es/stats", "/es/best", "/es/evaluator_status"
+MSGTYPES = {
+    GENERATION: "es_interfaces/msg/Generation",
+    STATS: "es_interfaces/msg/GenerationStats",
+    BEST: "es_interfaces/msg/Policy",
+    STATUS: "es_interfaces/msg/EvaluatorStatus",
+}
+#: run ids become directory names; anything else is refused.
+RUN_ID_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+BUFFER = 1000
+
+
+class Recording:
+    """Routes serialized es messages of one run into its crash-safe bag."""
+
+    def __init__(
+        self,
+        runs_dir: Path | str,
+        *,
+        storage: str = "mcap",
+        run_id: str = "",
+        settle_s: float = 0.5,
+        qos: Mapping[str, Sequence[Qos]] | None = None,
+        compact_fanout: int = 32,
+        log: Log | None = None,
+    ) -> None:
+        if run_id and not RUN_ID_RE.fullmatch(run_id):
+            raise ValueError(f"run_id {run_id!r} cannot name a directory")
+        self.runs_dir = Path(runs_dir)
+        self.storage = storage
+        self.settle_ns = int(settle_s * 1e9)
+        self.qos = {topic: tuple((qos or {}).get(topic, ())) for topic in MSGTYPES}
+        self.fanout = compact_fanout
+        self.log: Log = log or SilentLog()
+        self.store = es_typestore()
+        self.run_id: str | None = run_id or None
+        self.bag: PieceBag | None = None
+        self.generations_completed = 0
+        self.ignored = 0
+        self._early: deque[tuple[str, bytes, int, Any]] = deque(maxlen=BUFFER)
+        self._warned: set[tuple[str, str]] = set()
+        self._pending: int | None = None  # generation whose piece waits for its Policy
+        self._deadline = 0
+        self._best_in_piece: set[int] = set()
+        self._last_post_best: float | None = None
+        if self.run_id:
+            self._open_bag()
+
+    @property
+    def bag_path(self) -> Path | None:
+        return self.runs_dir / self.run_id / "bag" if self.run_id else None
+
+    # --- input ----------------------------------------------------------------------------
+    def feed(self, topic: str, raw: bytes, t_ns: int) -> None:
+        """Take one serialized message received at ``t_ns`` (ns since the epoch)."""
+        msgtype = MSGTYPES[topic]
+        try:
+            data = trim_cdr(self.store, raw, msgtype)
+            msg = self.store.deserialize_cdr(data, msgtype)
+        except Exception as err:  # a malformed message must not stop the recording
+            self.log.warning(f"dropped an undecodable message on {topic}: {err}")
+            return
+        if topic == STATUS:
+            if self.run_id is None:
+                self._early.append((topic, data, t_ns, msg))
+            elif msg.run_id in ("", self.run_id):
+                self._record(topic, data, t_ns, msg)
+            else:
+                self._ignore(topic, msg.run_id)
+            return
+        if self.run_id is None:
+            if not RUN_ID_RE.fullmatch(msg.run_id):
+                self._ignore(topic, msg.run_id)
+                return
+            self.run_id = msg.run_id
+            self._open_bag()
+            while self._early:
+                early = self._early.popleft()
+                if early[3].run_id in ("", self.run_id):
+                    self._record(*early)
+                else:
+                    self._ignore(early[0], early[3].run_id)
+        if msg.run_id != self.run_id:
+            self._ignore(topic, msg.run_id)
+            return
+        self._record(topic, data, t_ns, msg)
+
+    def poll(self, t_ns: int) -> None:
+        """Finalise a piece whose settle time has passed (call this regularly)."""
+        if self._pending is not None and t_ns >= self._deadline:
+            self._finish()
+
+    def close(self) -> None:
+        """Finalise the open piece: everything received so far becomes readable."""
+        if self.bag is not None:
+            self.bag.close()
+            self.log.info(
+                f"closed {self.bag.path}: {self.generations_completed} generations completed "
+                f"this session, {self.bag.message_count} messages in {len(self.bag.files)} files"
+            )
+        elif self._early:
+            self.log.warning(f"no run started; {len(self._early)} heartbeats not recorded")
+
+    # --- internals ------------------------------------------------------------------------
+    def _open_bag(self) -> None:
+        path = self.bag_path
+        assert path is not None
+        existed = (path / "metadata.yaml").exists()
+        self.bag = PieceBag(
+            path,
+            self.storage,
+            typestore=self.store,
+            topics=[TopicSpec(t, MSGTYPES[t], self.qos[t]) for t in MSGTYPES],
+            compact_fanout=self.fanout,
+            custom_data={"es_ros2.run_id": self.run_id or ""},
+            log=self.log,
+        )
+        done = self.bag.topic_counts.get(STATS, 0)
+        verb = f"appending to ({done} stats messages there)" if existed else "recording to"
+        self.log.info(f"run {self.run_id}: {verb} {path} ({self.bag.storage})")
+
+    def _ignore(self, topic: str, run_id: str) -> None:
+        self.ignored += 1
+        if (topic, run_id) not in self._warned:
+            self._warned.add((topic, run_id))
+            self.log.warning(
+                f"ignoring {topic} messages of run {run_id!r} (recording run {self.run_id!r})"
+            )
+
+    def _record(self, topic: str, data: bytes, t_ns: int, msg: Any) -> None:
+        assert self.bag is not None
+        self.bag.write(topic, t_ns, data)
+        if topic == BEST:
+            self._best_in_piece.add(msg.generation)
+            if self._pending == msg.generation:
+                self._finish()
+        elif topic == STATS:
+            self.generations_completed += 1
+            expect_best = self._improves(msg.post_eval_best)
+            self._last_post_best = msg.post_eval_best
+            if self.settle_ns <= 0 or not expect_best or msg.generation in self._best_in_piece:
+                self._finish()
+            else:
+                self._pending, self._deadline = msg.generation, t_ns + self.settle_ns
+
+    def _improves(self, post_eval_best: float) -> bool:
+        """Whether the optimizer publishes a new best Policy with this generation's stats."""
+        if not math.isfinite(post_eval_best):
+            return False
+        last = self._last_post_best
+        return last is None or not math.isfinite(last) or post_eval_best != last
+
+    def _finish(self) -> None:
+        assert self.bag is not None
+        self.bag.finish_piece()
+        self._pending = None
+        self._best_in_piece.clear()

@@ -1,0 +1,147 @@
+"""``recorder`` node: writes every /es topic of a run to ``<runs_dir>/<run_id>/bag``.
+
+Run as ``python -m es_optimizer.recorder_node --ros-args -p runs_dir:=runs -p storage:=mcap``.
+A thin shell: it subscribes with ``raw=True`` (the serialized CDR goes to the bag as it came,
+no deserialisation into rclpy objects) and hands each message to
+:class:`es_optimizer.bag.recording.Recording`, whose docstring, with that of
+:mod:`es_optimizer.bag.pieces`, says how the bag survives SIGKILL. SIGINT and SIGTERM end the
+recording cleanly: the open piece is finalised, so the bag holds every message received.
+
+The latched topics are subscribed with a deeper history than their publisher's depth 1: the
+recorder must not lose a Generation when it is busy finalising a piece while the next one
+arrives. The bag records the QoS the publishers offer (es_optimizer.ros.qos).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from functools import partial
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from es_interfaces.msg import EvaluatorStatus, Generation, GenerationStats, Policy
+from es_optimizer.bag.pieces import PLUGINS
+from es_optimizer.bag.recording import BEST, GENERATION, STATS, STATUS, Recording
+from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
+from es_optimizer.ros.qos import HEARTBEAT, LATCHED, STREAM
+
+PARAMS = [
+    ParamSpec("runs_dir", "runs", "directory of runs; the bag goes to <runs_dir>/<run_id>/bag"),
+    ParamSpec("storage", "mcap", "rosbag2 storage of a new bag: mcap or sqlite3"),
+    ParamSpec("run_id", "", "record only this run (empty: the first run an optimizer announces)"),
+    ParamSpec("settle_s", 0.5, "longest wait after a generation's stats for its /es/best Policy"),
+    ParamSpec("compact_fanout", 32, "merge this many finished bag files into one (0: never)"),
+]
+#: topic -> (message class, QoS its publisher offers)
+TOPICS = {
+    GENERATION: (Generation, LATCHED),
+    STATS: (GenerationStats, STREAM),
+    BEST: (Policy, LATCHED),
+    STATUS: (EvaluatorStatus, HEARTBEAT),
+}
+SUBSCRIBER_DEPTH = 100
+
+
+def offered_qos(profile: QoSProfile) -> Qos:
+    """The rosbag2 description of an rclpy profile, for the bag's topic metadata."""
+    zero = QosTime(0, 0)
+    return Qos(
+        history=QosHistory[profile.history.name],
+        depth=profile.depth,
+        reliability=QosReliability[profile.reliability.name],
+        durability=QosDurability[profile.durability.name],
+        deadline=zero,
+        lifespan=zero,
+        liveliness=QosLiveliness[profile.liveliness.name],
+        liveliness_lease_duration=zero,
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+def subscriber_qos(profile: QoSProfile) -> QoSProfile:
+    """``profile`` with a history deep enough that no message waits out another."""
+    return QoSProfile(
+        depth=max(profile.depth, SUBSCRIBER_DEPTH),
+        history=profile.history,
+        reliability=profile.reliability,
+        durability=profile.durability,
+    )
+
+
+class RecorderNode(Node):
+    """Subscribes to the es topics and feeds a :class:`Recording`."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder", automatically_declare_parameters_from_overrides=True)
+        values = declare_parameters(self, PARAMS)
+        if values["storage"] not in PLUGINS:
+            raise ParameterError(
+                f"parameter 'storage' must be one of {', '.join(sorted(PLUGINS))}, "
+                f"got {values['storage']!r}"
+            )
+        self.recording = Recording(
+            values["runs_dir"],
+            storage=values["storage"],
+            run_id=values["run_id"],
+            settle_s=values["settle_s"],
+            qos={topic: (offered_qos(qos),) for topic, (_, qos) in TOPICS.items()},
+            compact_fanout=values["compact_fanout"],
+            log=self.get_logger(),
+        )
+        for topic, (msg_type, qos) in TOPICS.items():
+            self.create_subscription(
+                msg_type, topic, partial(self._on_message, topic), subscriber_qos(qos), raw=True
+            )
+        self.get_logger().info(
+            f"recording {', '.join(TOPICS)} under {values['runs_dir']} "
+            f"({values['storage']}); run: {values['run_id'] or 'the first announced'}"
+        )
+
+    def now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_message(self, topic: str, raw: bytes) -> None:
+        self.recording.feed(topic, raw, self.now_ns())
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv if argv is None else ["recorder", *argv]
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop.append(number))
+    try:
+        node = RecorderNode()
+    except (ParameterError, ValueError) as err:
+        print(f"recorder: {err}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+            node.recording.poll(node.now_ns())
+    finally:
+        node.recording.close()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
