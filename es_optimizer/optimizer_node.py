@@ -26,7 +26,7 @@ from rclpy.node import Node
 import es_tasks
 from es_interfaces.msg import EvaluatorStatus, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.ros import convert, services
+from es_optimizer.ros import convert
 from es_optimizer.ros.params import ParameterError, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, STREAM
 from es_optimizer.run import checkpoint, seeds
@@ -236,45 +236,75 @@ class OptimizerNode(Node):
                                f"is alive (start e.g. `ros2 run es_evaluators "
                                f"{self.config.family}_evaluator`)")
 
-    def post_evaluate(self, plan: GenerationPlan, champion: Champion) -> tuple[float, Any, int]:
-        """Evaluate the champion on held-out seeds through an evaluator's ~/evaluate."""
+    def _evaluate_request(self, plan: GenerationPlan, champion: Champion,
+                          episode_seeds: np.ndarray) -> Evaluate.Request:
         request = Evaluate.Request(
             task=self.config.task, task_options_yaml=convert.to_yaml(self.config.task_options),
             policy_spec_yaml=convert.to_yaml(self.config.policy),
-            episodes=self.config.post_eval_episodes, max_steps=self.config.max_steps,
+            episodes=len(episode_seeds), max_steps=self.config.max_steps,
             noise_key=seeds.post_eval_noise_key(self.config.seed, plan.generation),
             action_noise=self.config.action_noise, normalise=plan.normaliser is not None)
         request.genome = convert.packed(champion.genome, np.float32)
-        request.episode_seeds = convert.packed(
-            seeds.post_eval_seeds(self.config.seed, plan.generation,
-                                  self.config.post_eval_episodes), np.int64)
+        request.episode_seeds = convert.packed(episode_seeds, np.int64)
         if plan.normaliser is not None:
             request.obs_mean = convert.packed(plan.normaliser.mean, np.float64)
             request.obs_std = convert.packed(plan.normaliser.std, np.float64)
-        attempt = 0
-        while True:
-            candidates = self.alive(self.config.family)
-            if not candidates:
+        return request
+
+    def _evaluate_client(self, name: str) -> Any:
+        if name not in self.evaluate_clients:
+            self.evaluate_clients[name] = self.create_client(Evaluate, f"{name}/evaluate")
+        return self.evaluate_clients[name]
+
+    def post_evaluate(self, plan: GenerationPlan,
+                      champion: Champion) -> tuple[float, Any, int, float]:
+        """Evaluate the champion on held-out seeds through the evaluators' ~/evaluate.
+
+        The episodes are split among the evaluators alive and run in parallel. An episode's
+        result depends only on its seed and the post-evaluation's noise key, so the split
+        changes nothing but the time; a chunk whose evaluator fails or vanishes is re-sent.
+        """
+        episode_seeds = seeds.post_eval_seeds(self.config.seed, plan.generation,
+                                              self.config.post_eval_episodes)
+        parts = max(1, min(len(self.alive(self.config.family)), len(episode_seeds)))
+        chunks = np.array_split(episode_seeds, parts)
+        done: dict[int, Evaluate.Response] = {}
+        running: dict[int, tuple[str, Any, float]] = {}  # chunk -> (evaluator, future, deadline)
+        while len(done) < len(chunks):
+            alive = self.alive(self.config.family)
+            busy = {name for name, _, _ in running.values()}
+            for i, chunk in enumerate(chunks):
+                free = [e for e in alive if e not in busy
+                        and self._evaluate_client(e).service_is_ready()]
+                if i in done or i in running or not free:
+                    continue
+                busy.add(free[0])
+                future = self._evaluate_client(free[0]).call_async(
+                    self._evaluate_request(plan, champion, chunk))
+                running[i] = (free[0], future, time.monotonic() + self.config.lease_timeout_s)
+            if not alive:
                 self._log_waiting()
-                self.spin_for(0.1)
-                continue
-            name = candidates[(plan.generation + attempt) % len(candidates)]
-            attempt += 1
-            client = self.evaluate_clients.get(name)
-            if client is None:
-                client = self.evaluate_clients[name] = self.create_client(
-                    Evaluate, f"{name}/evaluate")
-            try:
-                response = services.call(self, client, request,
-                                         timeout_s=self.config.lease_timeout_s)
-            except services.ServiceUnavailableError as exc:
-                self.get_logger().warning(f"post-evaluation on {name} failed: {exc}; retrying")
-                continue
-            if not response.ok:
-                raise RunAborted(f"post-evaluation failed on {name}: {response.error}")
-            behaviour = convert.unpacked(response.behaviour, np.float64).reshape(
-                self.config.post_eval_episodes, -1).mean(axis=0)
-            return float(response.fitness), behaviour, int(sum(response.episode_steps))
+            self.spin_for(0.05)
+            for i, (name, future, deadline) in list(running.items()):
+                if future.done():
+                    del running[i]
+                    response = future.result()
+                    if not response.ok:
+                        raise RunAborted(f"post-evaluation failed on {name}: {response.error}")
+                    done[i] = response
+                elif time.monotonic() > deadline or name not in alive:
+                    del running[i]
+                    self._evaluate_client(name).remove_pending_request(future)
+                    self.get_logger().warning(f"post-evaluation on {name} did not answer; "
+                                              f"re-sending its episodes")
+        responses = [done[i] for i in range(len(chunks))]
+        returns = np.concatenate([convert.unpacked(r.episode_returns, np.float64)
+                                  for r in responses])
+        behaviour = np.concatenate([convert.unpacked(r.behaviour, np.float64).reshape(
+            len(r.episode_returns), -1) for r in responses])
+        steps = sum(int(sum(r.episode_steps)) for r in responses)
+        seconds = sum(r.eval_seconds for r in responses)
+        return float(returns.mean()), behaviour.mean(axis=0), steps, seconds
 
     def step(self) -> None:
         """One whole generation: evaluate, tell, post-evaluate, publish, checkpoint."""
@@ -284,7 +314,9 @@ class OptimizerNode(Node):
         champion = self.evolution.conclude(plan, results)
         post_fit, post_behaviour, post_steps = math.nan, np.zeros(len(self.task.behaviour_names)), 0
         if self.config.post_eval_episodes > 0:
-            post_fit, post_behaviour, post_steps = self.post_evaluate(plan, champion)
+            post_fit, post_behaviour, post_steps, post_seconds = self.post_evaluate(plan,
+                                                                                    champion)
+            results.eval_seconds += post_seconds
             improved = self.evolution.record_post_eval(plan, champion, post_fit, post_behaviour,
                                                        post_steps)
         else:
@@ -307,7 +339,7 @@ class OptimizerNode(Node):
             "centre_abs_weight_mean": float(np.abs(centre).mean()),
             "sigma_mean": float(self.evolution.algorithm.sigma_mean),
             "evaluators_alive": len(self.alive(self.config.family)),
-            "generation_wall_s": wall, "eval_seconds": results.eval_seconds,
+            "generation_wall_s": wall, "eval_seconds": results.eval_seconds,  # incl. post-eval
             "env_steps_per_s": gen_steps / wall if wall > 0 else 0.0,
             "champion": champion.source,
         }

@@ -1,0 +1,137 @@
+"""End-to-end speed of the ROS 2 system against the same generations in one process.
+
+For a params file (default: HalfCheetah, popsize 40) it runs G generations twice:
+  (a) in one process pinned to one core: Evolution.plan → evaluate every candidate →
+      conclude → post-evaluate, the very code the nodes run, without any middleware;
+  (b) an optimizer node and N evaluator nodes (separate processes, real DDS, localhost).
+It prints the speed-up (a)/(b) over the generations after the first (warm-up: JIT caches,
+noise tables, simulator start-up), and the share of (b)'s wall time not spent inside
+evaluation, 1 − Σ eval_seconds / (N · Σ wall). Both runs must give the same fitness
+(best and mean of every generation), which the script checks. No assertion on time: the
+machine is shared and noisy.
+
+    .venv/bin/python benchmarks/bench_system.py [--params params/halfcheetah.yaml]
+        [--generations 11] [--evaluators 2] [overrides name:=value ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from es_optimizer.evolve_cli import parse_overrides, read_params  # noqa: E402
+from es_optimizer.run import checkpoint, seeds  # noqa: E402
+from es_optimizer.run.config import PARAMETERS, resolve  # noqa: E402
+from es_optimizer.run.evolution import Evolution  # noqa: E402
+from es_optimizer.run.work import evaluate, task_for, work_of  # noqa: E402
+
+
+def values_of(params: dict, overrides: dict[str, str]) -> dict:
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    values.update(params)
+    for name, text in overrides.items():
+        values[name] = yaml.safe_load(text)
+    return values
+
+
+def in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[float, float]]]:
+    """Per-generation wall times and (best, mean) fitness of the middleware-free run."""
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    task = task_for(values["task"], yaml.safe_load(values["task_options"]) or {})
+    config = resolve(values, task)
+    evolution = Evolution(config, task)
+    walls, fitness = [], []
+    for _ in range(generations):
+        t0 = time.perf_counter()
+        plan = evolution.plan()
+        work = work_of(config, plan)
+        results = evolution.new_results(plan)
+        batch = evaluate(task, work, plan.candidate_ids)
+        results.store(plan.candidate_ids, fitness=batch.fitness,
+                      episode_returns=batch.episode_returns, episode_steps=batch.episode_steps,
+                      behaviour=batch.behaviour, obs_sum=batch.obs_sum,
+                      obs_sumsq=batch.obs_sumsq, obs_count=batch.obs_count)
+        champion = evolution.conclude(plan, results)
+        lam = plan.batch.num_candidates
+        fitness.append((float(results.fitness[:lam].max()), float(results.fitness[:lam].mean())))
+        if config.post_eval_episodes:
+            post = task.evaluate(
+                champion.genome[None], config.policy,
+                episode_seeds=seeds.post_eval_seeds(config.seed, plan.generation,
+                                                    config.post_eval_episodes),
+                noise_keys=np.array([seeds.post_eval_noise_key(config.seed, plan.generation)]),
+                max_steps=config.max_steps, action_noise=config.action_noise,
+                normaliser=plan.normaliser)
+            evolution.record_post_eval(plan, champion, float(post.fitness[0]),
+                                       post.behaviour[0].mean(axis=0), int(post.steps[0]))
+        walls.append(time.perf_counter() - t0)
+    return walls, fitness
+
+
+def distributed(params_path: Path, overrides: dict[str, str], generations: int,
+                evaluators: int, family: str) -> list[dict]:
+    """History rows of the same run done by an optimizer node and ``evaluators`` nodes."""
+    runs = Path(tempfile.mkdtemp(prefix="bench_system_"))
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 200)), PYTHONUNBUFFERED="1")
+    procs = [subprocess.Popen([sys.executable, "-m", f"es_evaluators.{family}_evaluator"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for _ in range(evaluators)]
+    args = ["--params-file", str(params_path)]
+    for name, value in {**overrides, "max_generations": str(generations), "run_id": "bench",
+                        "runs_dir": str(runs), "log_interval_s": "1000"}.items():
+        args += ["-p", f"{name}:={value}"]
+    try:
+        subprocess.run([sys.executable, "-m", "es_optimizer.optimizer_node", "--ros-args",
+                        *args], env=env, check=True)
+    finally:
+        for proc in procs:
+            proc.terminate()
+            proc.wait()
+    return checkpoint.load(runs / "bench/checkpoint.pkl")["history"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--params", type=Path, default=REPO / "params/halfcheetah.yaml")
+    parser.add_argument("--generations", type=int, default=11)
+    parser.add_argument("--evaluators", type=int, default=2)
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_intermixed_args()
+    overrides = parse_overrides(args.overrides)
+    values = values_of(read_params(args.params), overrides)
+    family = values["task"].split("/")[0]
+
+    walls, fitness = in_process(values, args.generations)
+    rows = distributed(args.params, overrides, args.generations, args.evaluators, family)
+    same = fitness == [(r["fitness_best"], r["fitness_mean"]) for r in rows]
+    steady = slice(1, None)
+    base = sum(walls[steady])
+    wall = sum(r["generation_wall_s"] for r in rows[steady])
+    evals = sum(r["eval_seconds"] for r in rows[steady])
+    steps = rows[-1]["steps_used"] - rows[0]["steps_used"]
+    print(f"task {values['task']}, popsize {values.get('popsize')}, "
+          f"{args.generations - 1} timed generations (+1 warm-up); identical fitness in both "
+          f"runs: {same}")
+    print(f"one process, one core : {base:8.3f} s  ({steps / base:10.0f} env-steps/s)")
+    print(f"{args.evaluators} evaluator nodes     : {wall:8.3f} s  ({steps / wall:10.0f} "
+          f"env-steps/s, {(args.generations - 1) / wall:.2f} generations/s)")
+    print(f"speed-up              : {base / wall:8.2f}  (target >= 1.9)")
+    print(f"not in evaluation     : {100 * (1 - evals / (args.evaluators * wall)):8.1f} %"
+          f"  (target <= 5 %)")
+
+
+if __name__ == "__main__":
+    main()
