@@ -9,3 +9,16 @@ from es_tasks.registry import make, names, register
 __all__ = ["make", "names", "register"]
 
 # Task families register here as they land (module imported only on first make()).
+register("cartpole/LongDoublePole", "es_tasks.cartpole.double_pole:make")
+register("mujoco/Swimmer", "es_tasks.mujoco.task:make_swimmer")
+register("mujoco/Hopper", "es_tasks.mujoco.task:make_hopper")
+register("mujoco/HalfCheetah", "es_tasks.mujoco.task:make_half_cheetah")
+register("mujoco/Walker2d", "es_tasks.mujoco.task:make_walker2d")
+register("mujoco/Ant", "es_tasks.mujoco.task:make_ant")
+register("mujoco/Humanoid", "es_tasks.mujoco.task:make_humanoid")
+register("pybullet/Hopper", "es_tasks.pybullet.task:make_hopper")
+register("pybullet/HalfCheetah", "es_tasks.pybullet.task:make_half_cheetah")
+register("pybullet/Ant", "es_tasks.pybullet.task:make_ant")
+register("pybullet/Walker2d", "es_tasks.pybullet.task:make_walker2d")
+register("pybullet/Humanoid", "es_tasks.pybullet.task:make_humanoid")
+register("swarm/Foraging", "es_tasks.swarm.foraging:make")

@@ -64,6 +64,15 @@ class BatchResult:
         return self.episode_steps.sum(axis=1)
 
 
+def episode_stream(noise_key: int, episode_seed: int) -> np.random.Generator:
+    """The private random stream of one (candidate, episode) pair (see the module doc).
+
+    Every task draws from it in the same documented order, so that the stream, and with it the
+    candidate's result, does not depend on which evaluator runs the candidate.
+    """
+    return np.random.default_rng([int(noise_key), int(episode_seed)])
+
+
 class Task(abc.ABC):
     """A control problem that evaluates batches of genomes.
 
