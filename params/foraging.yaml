@@ -11,7 +11,7 @@ optimizer:
     popsize: 40
     total_steps: 1500000
     episodes: 6
-    max_steps: 1000
+    max_steps: 250
     policy: "{type: recurrent, hidden: 10, output: tanh, init: xavier}"
     normalise: false
     action_noise: 0.0

@@ -1,0 +1,49 @@
+"""params/: one file per problem of the paper's Table 4, consistent with the tasks' settings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import REPO
+
+import es_tasks
+from es_optimizer.evolve_cli import read_params
+from es_optimizer.run.config import PARAMETERS, resolve
+
+PAPER_PROBLEMS = {
+    "swimmer": "mujoco/Swimmer", "hopper": "mujoco/Hopper", "halfcheetah": "mujoco/HalfCheetah",
+    "walker2d": "mujoco/Walker2d", "humanoid": "mujoco/Humanoid",
+    "double_pole": "cartpole/LongDoublePole", "foraging": "swarm/Foraging",
+    "hopper_bullet": "pybullet/Hopper", "halfcheetah_bullet": "pybullet/HalfCheetah",
+    "ant": "pybullet/Ant", "walker_bullet": "pybullet/Walker2d",
+    "humanoid_bullet": "pybullet/Humanoid",
+}
+TABLE4_KEYS = ("popsize", "total_steps", "episodes", "max_steps", "normalise", "action_noise")
+
+
+def test_one_file_per_problem():
+    assert sorted(p.stem for p in (REPO / "params").glob("*.yaml")) == sorted(PAPER_PROBLEMS)
+
+
+def test_every_task_name_starts_with_its_family():
+    """es-evolve picks the evaluator executable from the name's prefix."""
+    for name in es_tasks.names():
+        assert name.split("/")[0] in {"mujoco", "pybullet", "cartpole", "swarm"}
+
+
+@pytest.mark.parametrize("stem", sorted(PAPER_PROBLEMS))
+def test_params_file_matches_the_papers_settings(stem):
+    path = Path(REPO / "params" / f"{stem}.yaml")
+    params = read_params(path)
+    assert params["task"] == PAPER_PROBLEMS[stem]
+    assert set(params) <= {spec.name for spec in PARAMETERS}, "unknown parameter"
+    task = es_tasks.make(params["task"], **(yaml.safe_load(params.get("task_options", "{}"))))
+    settings = task.settings
+    for key in TABLE4_KEYS:
+        if key in params:
+            assert params[key] == settings[key], (stem, key)
+    config = resolve({**{s.name: s.default for s in PARAMETERS}, **params}, task)
+    assert config.policy == settings["policy"], stem
+    assert config.algorithm == "openai_es"
