@@ -1,0 +1,58 @@
+"""Swarm foraging throughput: robot-steps/s per core, 40 candidates × 6 episodes × 10 robots.
+
+One process pinned to one core; rates are per CPU-second (the machine is shared). The
+workload is a generation of the paper's setting (Table 4 plus the 250-step episodes chosen in
+``es_tasks.swarm.foraging``) with fresh Xavier genomes scaled ×3 so that robots move, turn,
+light LEDs and collide. Also prints team env-steps/s (the budget's unit) and what a whole
+1.5e6-step run of evaluations would cost at that rate.
+Usage: ``python benchmarks/bench_swarm.py [--repeats N] [--cpu C]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+import es_tasks
+from es_tasks.policies import initial_genome
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--cpu", type=int, default=None, help="pin to this core")
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        cpu = args.cpu if args.cpu is not None else min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+        print(f"pinned to core {cpu}; rates are per CPU-second (shared machine)")
+    task = es_tasks.make("swarm/Foraging")
+    s = task.settings
+    spec, k, e, steps = s["policy"], s["popsize"], s["episodes"], s["max_steps"]
+    rng = np.random.default_rng(0)
+    genomes = np.stack([initial_genome(spec, task.obs_dim, task.act_dim, rng) * 3
+                        for _ in range(k)])
+    seeds, keys = np.arange(e), np.arange(k)
+    task.evaluate(genomes[:1], spec, episode_seeds=seeds[:1], noise_keys=keys[:1],
+                  max_steps=2)  # compile / load the cache
+    best, result = 0.0, None
+    for _ in range(args.repeats):
+        t0 = time.process_time()
+        result = task.evaluate(genomes, spec, episode_seeds=seeds, noise_keys=keys,
+                               max_steps=steps)
+        best = max(best, result.info["robot_steps"] / (time.process_time() - t0))
+    robots = result.info["robot_steps"] // int(result.steps.sum())
+    team_rate = best / robots
+    print(f"{k} candidates × {e} episodes × {robots} robots × {steps} steps "
+          f"(mean food delivered {result.fitness.mean():.1f}, "
+          f"blocked moves {result.behaviour[..., 3].mean():.1%})")
+    print(f"  {best / 1e6:6.3f} M robot-steps/s per core")
+    print(f"  {team_rate / 1e3:6.1f} k team env-steps/s per core")
+    print(f"  a 1.5e6-step run: {s['total_steps'] / team_rate:5.1f} s of evaluation on one core")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Cart-pole tasks: the long double pole of the paper (``cartpole/LongDoublePole``)."""

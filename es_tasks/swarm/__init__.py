@@ -1,0 +1,1 @@
+"""Swarm tasks: the collective foraging arena of the paper (``swarm/Foraging``)."""

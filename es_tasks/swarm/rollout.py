@@ -1,0 +1,102 @@
+"""The fused swarm simulator: k candidates × e episodes, each a team of N robots driven by one
+genome (homogeneous team), every robot running its own copy of the recurrent network.
+
+Per step: every robot senses (``world.sense``), then every network updates
+(``recurrent_step``), then the world advances robot by robot (``world.world_step``). The
+shared implementations are inlined by numba; nothing is re-implemented here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from es_tasks._jit import jit
+from es_tasks.normaliser import normalise_into
+from es_tasks.policies.recurrent import recurrent_step
+from es_tasks.swarm import world
+
+
+@jit()
+def simulate(
+    wt, b, n_hidden, tanh_outputs, init_pos, init_heading, nests, max_steps, p, energy_steps,
+    grid, noise, noise_std, use_norm, norm_mean, norm_std, norm_clip, sampled, trace,
+    trace_pos, trace_heading, trace_energy, trace_obs, trace_delivered,
+):
+    """Run every (candidate, episode); returns (counters [k, e, 4], obs sums [k, e, 19],
+    squared sums [k, e, 19], counts [k, e]).
+
+    ``init_pos`` [e, N, 2], ``init_heading`` [e, N], ``nests`` [e, 2]; ``noise``
+    [k, e, T, N, 4] standard normal draws added (× ``noise_std``) to the network outputs when
+    ``noise_std`` > 0. With ``trace``: positions and headings [k, e, T + 1, N, ...], energy
+    [k, e, T + 1, N], observations [k, e, T, N, 19] and food delivered so far [k, e, T + 1].
+    """
+    k = wt.shape[0]
+    e, n = init_heading.shape
+    m = b.shape[1]
+    counters = np.zeros((k, e, 4), np.int64)
+    obs_sum = np.zeros((k, e, world.N_OBS))
+    obs_sumsq = np.zeros((k, e, world.N_OBS))
+    obs_count = np.zeros((k, e))
+    pos = np.empty((n, 2))
+    heading = np.empty(n)
+    ticks = np.empty(n, np.int64)
+    energy = np.empty(n)
+    carried = np.empty(n, np.int64)
+    blue = np.empty(n, np.bool_)
+    red = np.empty(n, np.bool_)
+    food = np.empty((grid, grid), np.bool_)
+    prev = np.empty((n, m))
+    cur = np.empty((n, m))
+    obs = np.empty((n, world.N_OBS))
+    inp = np.empty(world.N_OBS)
+    actions = np.empty((n, world.N_ACT))
+    for i in range(k):
+        for j in range(e):
+            pos[:] = init_pos[j]
+            heading[:] = init_heading[j]
+            ticks[:] = energy_steps
+            carried[:] = 0
+            blue[:] = False
+            red[:] = False
+            food[:] = True
+            prev[:] = 0.0
+            nest_x, nest_y = nests[j, 0], nests[j, 1]
+            c = counters[i, j]
+            for t in range(max_steps):
+                for r in range(n):
+                    energy[r] = ticks[r] / energy_steps
+                if trace:
+                    trace_pos[i, j, t] = pos
+                    trace_heading[i, j, t] = heading
+                    trace_energy[i, j, t] = energy
+                    trace_delivered[i, j, t] = c[world.DELIVERED]
+                for r in range(n):
+                    world.sense(r, pos, heading, energy, blue, red, nest_x, nest_y, p, obs[r])
+                    if sampled[i, j]:
+                        for s in range(world.N_OBS):
+                            obs_sum[i, j, s] += obs[r, s]
+                            obs_sumsq[i, j, s] += obs[r, s] * obs[r, s]
+                        obs_count[i, j] += 1.0
+                    if use_norm:
+                        normalise_into(obs[r], norm_mean, norm_std, norm_clip, inp)
+                        recurrent_step(wt[i], b[i], inp, prev[r], cur[r], n_hidden, tanh_outputs)
+                    else:
+                        recurrent_step(wt[i], b[i], obs[r], prev[r], cur[r], n_hidden,
+                                       tanh_outputs)
+                    for a in range(world.N_ACT):
+                        actions[r, a] = cur[r, n_hidden + a]
+                        if noise_std > 0.0:
+                            actions[r, a] += noise_std * noise[i, j, t, r, a]
+                if trace:
+                    trace_obs[i, j, t] = obs
+                prev, cur = cur, prev
+                world.world_step(actions, pos, heading, ticks, carried, blue, red, food,
+                                 nest_x, nest_y, p, energy_steps, c)
+            if trace:
+                for r in range(n):
+                    energy[r] = ticks[r] / energy_steps
+                trace_pos[i, j, max_steps] = pos
+                trace_heading[i, j, max_steps] = heading
+                trace_energy[i, j, max_steps] = energy
+                trace_delivered[i, j, max_steps] = c[world.DELIVERED]
+    return counters, obs_sum, obs_sumsq, obs_count
