@@ -47,8 +47,9 @@ import numpy as np
 
 from es_tasks.base import BatchResult, Normaliser, Task
 from es_tasks.cartpole import rollout
+from es_tasks.inputs import batch_inputs
 from es_tasks.normaliser import ObsSums, normaliser_arrays, stats_episodes
-from es_tasks.policies import num_params, recurrent_weights, resolve_spec
+from es_tasks.policies import recurrent_weights
 
 TRACK_EDGE = 2.4
 X_RANGE, XDOT_RANGE, THETA2_RANGE, THETADOT_RANGE = 1.944, 1.215, 0.10472, 0.135088
@@ -155,20 +156,11 @@ class LongDoublePole(Task):
 
     def _run(self, genomes, policy_spec, episode_seeds, noise_keys, max_steps, action_noise,
              normaliser, obs_sample_probability, *, trace, initial_states=None):
-        spec = resolve_spec(policy_spec)
-        if spec["type"] != "recurrent":
-            raise ValueError(f"{self.name} runs recurrent policies only, got {spec['type']!r}")
-        genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float32))
-        n = num_params(spec, self.obs_dim, self.act_dim)
-        if genomes.shape[1] != n:
-            raise ValueError(f"genomes must be [k, {n}] for this spec, got {genomes.shape}")
+        inputs = batch_inputs(self, genomes, policy_spec, episode_seeds, noise_keys, max_steps,
+                              policy_types=("recurrent",))
+        spec, genomes = inputs.spec, inputs.genomes
+        episode_seeds, noise_keys = inputs.episode_seeds, inputs.noise_keys
         k = genomes.shape[0]
-        episode_seeds = np.asarray(episode_seeds, dtype=np.int64).reshape(-1)
-        if int(max_steps) < 1:
-            raise ValueError(f"max_steps must be at least 1, got {max_steps}")
-        noise_keys = np.asarray(noise_keys, dtype=np.int64).reshape(-1)
-        if len(noise_keys) != k:
-            raise ValueError(f"need one noise key per candidate ({k}), got {len(noise_keys)}")
         e = len(episode_seeds)
         w, b = recurrent_weights(spec, self.obs_dim, self.act_dim, genomes)
         sampled, streams = stats_episodes(
