@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import REPO
 
 import es_tasks
+from conftest import REPO
 from es_optimizer.evolve_cli import read_params
 from es_optimizer.run.config import PARAMETERS, resolve
 

@@ -1,0 +1,59 @@
+"""The paper's per-problem settings for the locomotion tasks (Table 4), in one place.
+
+Each task exposes its entry as ``task.settings``; ``params/`` files start from them. Table 4
+gives, for every locomotion problem: a feed-forward net with tanh hidden units (one layer of
+50; two of 256 for the humanoids), linear outputs except 10 bins for MuJoCo Swimmer and Hopper,
+observation normalisation, action noise 0.01, one evaluation episode (three for
+BulletHumanoid), population 40 (500 for the humanoids), and the total step budget. Episodes
+last at most 1000 steps (§3).
+
+Two entries are our choices, not the paper's:
+- ``mujoco/Ant`` is not in the paper; it takes the settings of the other 50-unit MuJoCo tasks.
+- ``pybullet/Humanoid``: Table 4 prints 10 × 10^8 total steps, but Table 3 and §5 say 1 × 10^8
+  (and the authors' recorded ~44–50 h per run at ~600 steps/s fit 1e8), so we use 1e8.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+MAX_STEPS = 1000
+ACTION_NOISE = 0.01
+
+
+def _settings(
+    hidden: list[int], output: str, popsize: int, total_steps: float, episodes: int = 1
+) -> dict[str, Any]:
+    return {
+        "policy": {"type": "feedforward", "hidden": hidden, "output": output, "bins": 10,
+                   "init": "normc"},
+        "normalise": True,
+        "episodes": episodes,
+        "action_noise": ACTION_NOISE,
+        "max_steps": MAX_STEPS,
+        "popsize": popsize,
+        "total_steps": int(total_steps),
+    }  # fmt: skip
+
+
+TABLE4: dict[str, dict[str, Any]] = {
+    "mujoco/Swimmer": _settings([50], "bins", 40, 5e7),
+    "mujoco/Hopper": _settings([50], "bins", 40, 5e7),
+    "mujoco/HalfCheetah": _settings([50], "linear", 40, 5e7),
+    "mujoco/Walker2d": _settings([50], "linear", 40, 5e7),
+    "mujoco/Humanoid": _settings([256, 256], "linear", 500, 2.5e8),
+    "mujoco/Ant": _settings([50], "linear", 40, 5e7),  # not in the paper
+    "pybullet/Hopper": _settings([50], "linear", 40, 5e7),
+    "pybullet/HalfCheetah": _settings([50], "linear", 40, 5e7),
+    "pybullet/Ant": _settings([50], "linear", 40, 5e7),
+    "pybullet/Walker2d": _settings([50], "linear", 40, 5e7),
+    "pybullet/Humanoid": _settings([256, 256], "linear", 500, 1e8, episodes=3),
+}
+
+
+def settings_for(name: str) -> dict[str, Any]:
+    """A private copy of the Table 4 settings of task ``name`` (e.g. ``"mujoco/Hopper"``)."""
+    if name not in TABLE4:
+        raise KeyError(f"no Table 4 settings for {name!r}; known: {', '.join(sorted(TABLE4))}")
+    return copy.deepcopy(TABLE4[name])

@@ -1,0 +1,140 @@
+"""The MuJoCo locomotion tasks: a batch of candidates × episodes simulated in lock-step.
+
+Every step runs one policy evaluation for all running episodes of the batch
+(:class:`~es_tasks.mujoco.actor.RunningPolicies`: finished candidates drop out of it), one
+Python loop of ``mj_step`` calls over them (:class:`~es_tasks.mujoco.batch.BatchSim`), and
+vectorised observations and rewards. Episodes that terminate drop out of the loop.
+
+Per step of an episode: the raw observation feeds the statistics (if the episode was sampled),
+is normalised, goes through the policy; the action gets ``action_noise`` × N(0, 1) from the
+candidate's stream (drawn after the sampling draw) and is applied unclipped, as gymnasium
+does (MuJoCo clamps the controls to the actuators' range, the control cost sees the raw
+action). The behaviour measure is the displacement of the rewarded position over the episode
+(x, and y where the robot is not planar).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from es_tasks.base import BatchResult, Normaliser, Task
+from es_tasks.locomotion_settings import settings_for
+from es_tasks.mujoco.actor import RunningPolicies
+from es_tasks.mujoco.episodes import MujocoEpisodes
+from es_tasks.mujoco.streams import batch_streams
+from es_tasks.normaliser import ObsSums, normalise
+from es_tasks.policies import make_policy, resolve_spec
+
+
+class MujocoTask(Task):
+    """``mujoco/<env_name>``: gymnasium's ``<env_name>-v5`` evaluated in batches."""
+
+    family = "mujoco"
+
+    def __init__(self, env_name: str) -> None:
+        self.episodes = MujocoEpisodes(env_name)
+        self.name = f"mujoco/{env_name}"
+        self.obs_dim = self.episodes.obs_dim
+        self.act_dim = self.episodes.act_dim
+        self.behaviour_names = self.episodes.env.position_names
+        self.settings = settings_for(self.name)
+
+    def _policy(self, spec: dict[str, Any], genomes: np.ndarray):
+        return make_policy(
+            spec, self.obs_dim, self.act_dim, genomes,
+            self.episodes.action_low, self.episodes.action_high,
+        )  # fmt: skip
+
+    def evaluate(
+        self,
+        genomes: np.ndarray,
+        policy_spec: dict[str, Any],
+        *,
+        episode_seeds: np.ndarray,
+        noise_keys: np.ndarray,
+        max_steps: int,
+        action_noise: float = 0.0,
+        normaliser: Normaliser | None = None,
+        obs_sample_probability: float = 0.0,
+    ) -> BatchResult:
+        genomes = np.atleast_2d(np.asarray(genomes))
+        seeds = np.asarray(episode_seeds, dtype=np.int64).reshape(-1)
+        keys = np.asarray(noise_keys, dtype=np.int64).reshape(-1)
+        k, e, d = len(genomes), len(seeds), self.obs_dim
+        if len(keys) != k:
+            raise ValueError(f"need one noise key per genome: {len(keys)} keys, {k} genomes")
+        sampled, noise = batch_streams(
+            keys, seeds, obs_sample_probability, action_noise, self.act_dim
+        )
+        sums = ObsSums(sampled, d)
+        policies = RunningPolicies(
+            lambda g: self._policy(policy_spec, g), genomes, e,
+            stateless=resolve_spec(policy_spec)["type"] == "feedforward",
+        )  # fmt: skip
+
+        obs = self.episodes.reset(np.tile(seeds, k))  # row b = candidate b // e, episode b % e
+        returns = np.zeros(k * e)
+        steps = np.zeros(k * e, dtype=np.int64)
+        alive = np.ones(k * e, dtype=bool)
+        sampled_rows = sampled.reshape(-1)
+        live = np.arange(k * e)
+        for t in range(max_steps):
+            if sampled_rows[live].any():
+                sums.add(obs.reshape(k, e, d), alive.reshape(k, e))
+            x = obs.reshape(k, e, d)
+            members = policies.members
+            x = normalise(x if members.size == k else x[members], normaliser)
+            a = policies.act(x) + noise(live, t)
+            reward, terminated = self.episodes.step(live, a)
+            returns[live] += reward
+            steps[live] += 1
+            if terminated.any():
+                alive[live[terminated]] = False
+                live = live[~terminated]
+                if live.size == 0:
+                    break
+                policies.update(live)
+            obs[live] = self.episodes.observe(live)
+
+        obs_sum, obs_sumsq, obs_count = sums.totals()
+        return BatchResult(
+            episode_returns=returns.reshape(k, e),
+            episode_steps=steps.reshape(k, e),
+            behaviour_names=self.behaviour_names,
+            behaviour=self.episodes.displacement().reshape(k, e, -1),
+            obs_sum=obs_sum,
+            obs_sumsq=obs_sumsq,
+            obs_count=obs_count,
+        )
+
+
+def make_swimmer() -> MujocoTask:
+    """``mujoco/Swimmer`` (Swimmer-v5)."""
+    return MujocoTask("Swimmer")
+
+
+def make_hopper() -> MujocoTask:
+    """``mujoco/Hopper`` (Hopper-v5)."""
+    return MujocoTask("Hopper")
+
+
+def make_half_cheetah() -> MujocoTask:
+    """``mujoco/HalfCheetah`` (HalfCheetah-v5)."""
+    return MujocoTask("HalfCheetah")
+
+
+def make_walker2d() -> MujocoTask:
+    """``mujoco/Walker2d`` (Walker2d-v5)."""
+    return MujocoTask("Walker2d")
+
+
+def make_ant() -> MujocoTask:
+    """``mujoco/Ant`` (Ant-v5)."""
+    return MujocoTask("Ant")
+
+
+def make_humanoid() -> MujocoTask:
+    """``mujoco/Humanoid`` (Humanoid-v5)."""
+    return MujocoTask("Humanoid")

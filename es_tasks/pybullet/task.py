@@ -1,0 +1,160 @@
+"""The PyBullet locomotion tasks: candidates and episodes one after another on one client.
+
+A task owns one DIRECT physics client with its robot loaded once
+(:class:`~es_tasks.pybullet.world.BulletWalker`); every episode restores the saved state
+instead of reloading. Episodes run sequentially because pybullet steps one world at a time:
+putting several robots in one world would couple their solver and break the bit-identity with
+the original env (and with a candidate evaluated alone).
+
+Per step: the raw observation feeds the statistics (if the episode was sampled), is normalised
+and goes through the policy; the action gets ``action_noise`` × N(0, 1) from the candidate's
+stream (after the sampling draw). The env clips actions to ±1 for the torques, while the costs
+see the unclipped action, as in the original. The behaviour measure ``distance_m`` is the
+torso's displacement toward the target over the episode (the paper's "performance").
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from es_tasks.base import BatchResult, Normaliser, Task
+from es_tasks.locomotion_settings import settings_for
+from es_tasks.mujoco.streams import ActionNoise, batch_streams
+from es_tasks.normaliser import ObsSums, normalise
+from es_tasks.policies import make_policy
+from es_tasks.pybullet.rewards import reward_function
+from es_tasks.pybullet.robots import ROBOTS
+from es_tasks.pybullet.world import INIT_RANGE, BulletWalker
+
+
+class PybulletTask(Task):
+    """``pybullet/<robot>`` with reward ``"es"`` (paper §5, default) or ``"rl"`` (original).
+
+    ``init_range`` is the half-width of the joints' initial angles (0.1 rad in the original;
+    the authors' later Humanoid code used 0.03).
+    """
+
+    family = "pybullet"
+    behaviour_names = ("distance_m",)
+
+    def __init__(self, robot: str, reward: str = "es", init_range: float = INIT_RANGE) -> None:
+        spec = ROBOTS[robot]
+        self.reward = reward
+        self._reward = reward_function(robot, reward)
+        self.init_range = float(init_range)
+        self.name = f"pybullet/{robot}"
+        self.obs_dim, self.act_dim = spec.obs_dim, spec.act_dim
+        self.settings = settings_for(self.name)
+        self.world = BulletWalker(spec)
+
+    def close(self) -> None:
+        """Release the physics client."""
+        self.world.close()
+
+    def evaluate(
+        self,
+        genomes: np.ndarray,
+        policy_spec: dict[str, Any],
+        *,
+        episode_seeds: np.ndarray,
+        noise_keys: np.ndarray,
+        max_steps: int,
+        action_noise: float = 0.0,
+        normaliser: Normaliser | None = None,
+        obs_sample_probability: float = 0.0,
+    ) -> BatchResult:
+        genomes = np.atleast_2d(np.asarray(genomes))
+        seeds = np.asarray(episode_seeds, dtype=np.int64).reshape(-1)
+        keys = np.asarray(noise_keys, dtype=np.int64).reshape(-1)
+        k, e, d = len(genomes), len(seeds), self.obs_dim
+        if len(keys) != k:
+            raise ValueError(f"need one noise key per genome: {len(keys)} keys, {k} genomes")
+        sampled, noise = batch_streams(
+            keys, seeds, obs_sample_probability, action_noise, self.act_dim
+        )
+        returns = np.zeros((k, e))
+        steps = np.zeros((k, e), dtype=np.int64)
+        distance = np.zeros((k, e, 1))
+        obs_sum, obs_sumsq = np.zeros((k, e, d)), np.zeros((k, e, d))
+        obs_count = np.zeros((k, e))
+        for i in range(k):
+            # actions span ±1 (only a ``bins`` output uses the bounds)
+            policy = make_policy(policy_spec, d, self.act_dim, genomes[i : i + 1], -1.0, 1.0)
+            for j in range(e):
+                policy.reset((1,))
+                row = np.array([i * e + j])
+                episode = self._episode(
+                    policy, seeds[j], row, noise, max_steps, normaliser, bool(sampled[i, j])
+                )
+                returns[i, j], steps[i, j], distance[i, j, 0] = episode[:3]
+                obs_sum[i, j], obs_sumsq[i, j], obs_count[i, j] = episode[3:]
+        sums = ObsSums(sampled, d)
+        sums.add_episode_sums(obs_sum, obs_sumsq, obs_count)
+        total_sum, total_sumsq, total_count = sums.totals()
+        return BatchResult(
+            episode_returns=returns,
+            episode_steps=steps,
+            behaviour_names=self.behaviour_names,
+            behaviour=distance,
+            obs_sum=total_sum,
+            obs_sumsq=total_sumsq,
+            obs_count=total_count,
+            info={"reward": self.reward},
+        )
+
+    def _episode(
+        self,
+        policy: Any,
+        seed: int,
+        row: np.ndarray,
+        noise: ActionNoise,
+        max_steps: int,
+        normaliser: Normaliser | None,
+        sampled: bool,
+    ) -> tuple[float, int, float, np.ndarray, np.ndarray, float]:
+        """One episode: (return, steps, distance, obs sum, obs sum of squares, obs count)."""
+        world, reward = self.world, self._reward
+        obs = world.reset(seed, self.init_range)
+        total, n_steps = 0.0, 0
+        obs_sum, obs_sumsq = np.zeros(self.obs_dim), np.zeros(self.obs_dim)
+        for t in range(max_steps):
+            raw = obs.astype(np.float64)
+            if sampled:
+                obs_sum += raw
+                obs_sumsq += raw * raw
+            x = normalise(raw, normaliser)
+            action = policy.act(x[None, None])[0] + noise(row, t)
+            obs, done, terms = world.step(action[0])
+            total += reward(terms)
+            n_steps += 1
+            if done:
+                break
+        count = float(n_steps) if sampled else 0.0
+        return total, n_steps, world.distance_travelled(), obs_sum, obs_sumsq, count
+
+
+def make_hopper(reward: str = "es", **options: Any) -> PybulletTask:
+    """``pybullet/Hopper`` (HopperBulletEnv)."""
+    return PybulletTask("Hopper", reward, **options)
+
+
+def make_half_cheetah(reward: str = "es", **options: Any) -> PybulletTask:
+    """``pybullet/HalfCheetah`` (HalfCheetahBulletEnv)."""
+    return PybulletTask("HalfCheetah", reward, **options)
+
+
+def make_ant(reward: str = "es", **options: Any) -> PybulletTask:
+    """``pybullet/Ant`` (AntBulletEnv)."""
+    return PybulletTask("Ant", reward, **options)
+
+
+def make_walker2d(reward: str = "es", **options: Any) -> PybulletTask:
+    """``pybullet/Walker2d`` (Walker2DBulletEnv)."""
+    return PybulletTask("Walker2d", reward, **options)
+
+
+def make_humanoid(reward: str = "es", **options: Any) -> PybulletTask:
+    """``pybullet/Humanoid`` (HumanoidBulletEnv)."""
+    return PybulletTask("Humanoid", reward, **options)
