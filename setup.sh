@@ -29,5 +29,7 @@ start=$(date +%s)
 # Editable install: the Python packages stay in this tree; es_interfaces is built by CMake
 # (scikit-build-core) into the environment prefix, beside the ROS wheels.
 "$VENV/bin/python" -m pip install --quiet -e ".[test]"
+# Compile and cache the simulators' numba kernels once, instead of in every evaluator.
+"$VENV/bin/python" -m es_tasks.warmup
 echo "$want" > "$stamp"
 echo "[setup] installed in $(( $(date +%s) - start )) s"

@@ -19,13 +19,14 @@ from typing import Any
 
 import numpy as np
 
+from es_tasks.action_noise import batch_streams
 from es_tasks.base import BatchResult, Normaliser, Task
+from es_tasks.inputs import batch_inputs
 from es_tasks.locomotion_settings import settings_for
 from es_tasks.mujoco.actor import RunningPolicies
 from es_tasks.mujoco.episodes import MujocoEpisodes
-from es_tasks.mujoco.streams import batch_streams
 from es_tasks.normaliser import ObsSums, normalise
-from es_tasks.policies import make_policy, resolve_spec
+from es_tasks.policies import make_policy
 
 
 class MujocoTask(Task):
@@ -59,19 +60,16 @@ class MujocoTask(Task):
         normaliser: Normaliser | None = None,
         obs_sample_probability: float = 0.0,
     ) -> BatchResult:
-        genomes = np.atleast_2d(np.asarray(genomes))
-        seeds = np.asarray(episode_seeds, dtype=np.int64).reshape(-1)
-        keys = np.asarray(noise_keys, dtype=np.int64).reshape(-1)
+        inputs = batch_inputs(self, genomes, policy_spec, episode_seeds, noise_keys, max_steps)
+        genomes, seeds, keys = inputs.genomes, inputs.episode_seeds, inputs.noise_keys
         k, e, d = len(genomes), len(seeds), self.obs_dim
-        if len(keys) != k:
-            raise ValueError(f"need one noise key per genome: {len(keys)} keys, {k} genomes")
         sampled, noise = batch_streams(
             keys, seeds, obs_sample_probability, action_noise, self.act_dim
         )
         sums = ObsSums(sampled, d)
         policies = RunningPolicies(
             lambda g: self._policy(policy_spec, g), genomes, e,
-            stateless=resolve_spec(policy_spec)["type"] == "feedforward",
+            stateless=inputs.spec["type"] == "feedforward",
         )  # fmt: skip
 
         obs = self.episodes.reset(np.tile(seeds, k))  # row b = candidate b // e, episode b % e

@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from es_tasks.action_noise import ActionNoise, batch_streams
 from es_tasks.base import BatchResult, Normaliser, Task
+from es_tasks.inputs import batch_inputs
 from es_tasks.locomotion_settings import settings_for
-from es_tasks.mujoco.streams import ActionNoise, batch_streams
 from es_tasks.normaliser import ObsSums, normalise
 from es_tasks.policies import make_policy
 from es_tasks.pybullet.rewards import reward_function
@@ -65,12 +66,9 @@ class PybulletTask(Task):
         normaliser: Normaliser | None = None,
         obs_sample_probability: float = 0.0,
     ) -> BatchResult:
-        genomes = np.atleast_2d(np.asarray(genomes))
-        seeds = np.asarray(episode_seeds, dtype=np.int64).reshape(-1)
-        keys = np.asarray(noise_keys, dtype=np.int64).reshape(-1)
+        inputs = batch_inputs(self, genomes, policy_spec, episode_seeds, noise_keys, max_steps)
+        genomes, seeds, keys = inputs.genomes, inputs.episode_seeds, inputs.noise_keys
         k, e, d = len(genomes), len(seeds), self.obs_dim
-        if len(keys) != k:
-            raise ValueError(f"need one noise key per genome: {len(keys)} keys, {k} genomes")
         sampled, noise = batch_streams(
             keys, seeds, obs_sample_probability, action_noise, self.act_dim
         )
