@@ -44,7 +44,8 @@ def _install_locators() -> bool:
             caching.InTreeCacheLocator,
             caching.UserWideCacheLocator,
         )
-        classes = caching._CacheImpl._locator_classes
+        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in 0.6x
+        classes = impl._locator_classes
     except (ImportError, AttributeError):
         return False
 
