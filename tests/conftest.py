@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import random
 import subprocess
@@ -11,16 +12,19 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# Successive tests of one session get successive domains (no two alike within 200 tests); the
+# random start keeps concurrent sessions on this machine apart.
+_DOMAINS = itertools.count(random.SystemRandom().randrange(200))
 
 
 def isolated_ros_env(**extra: str) -> dict[str, str]:
     """Environment for child processes on a private DDS domain, discovery on localhost only.
 
-    A random domain id keeps concurrent test runs on this machine from seeing each other's
-    traffic; LOCALHOST keeps anything on the network out.
+    A domain id of its own keeps tests (and concurrent test runs on this machine) from
+    seeing each other's traffic; LOCALHOST keeps anything on the network out.
     """
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 200))
+    env["ROS_DOMAIN_ID"] = str(1 + next(_DOMAINS) % 200)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
     env["PYTHONUNBUFFERED"] = "1"

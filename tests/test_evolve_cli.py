@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from conftest import REPO, isolated_ros_env
+from es_optimizer.run import checkpoint
 
 ES_EVOLVE = str(Path(sys.prefix) / "bin/es-evolve")
 SMALL = ["popsize:=10", "episodes:=5", "post_eval_episodes:=5", "log_interval_s:=0.0"]
@@ -49,10 +50,12 @@ def test_ctrl_c_leaves_a_resumable_run(tmp_path):
     for proc_line in subprocess.run(["pgrep", "-f", f"runs_dir:={runs}"], capture_output=True,
                                     text=True).stdout.split():
         raise AssertionError(f"process {proc_line} survived Ctrl-C")
+    done = checkpoint.load(runs / "cc/checkpoint.pkl")["generation"]  # completed generations
     second = subprocess.run(
         [ES_EVOLVE, "params/double_pole.yaml", "--evaluators", "1", *SMALL,
-         f"runs_dir:={runs}", "run_id:=cc", "resume:=true", "max_generations:=5"],
+         f"runs_dir:={runs}", "run_id:=cc", "resume:=true", f"max_generations:={done + 2}"],
         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     out = second.stdout + second.stderr
     assert second.returncode == 0, out
-    assert "resumed cc after generation" in out and "finished cc: 5 generations" in out
+    assert f"resumed cc after generation {done - 1}" in out
+    assert f"finished cc: {done + 2} generations" in out
