@@ -48,7 +48,15 @@ def values_of(params: dict, overrides: dict[str, str]) -> dict:
 
 def in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[float, float]]]:
     """Per-generation wall times and (best, mean) fitness of the middleware-free run."""
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    cores = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cores)})
+    try:
+        return _in_process(values, generations)
+    finally:
+        os.sched_setaffinity(0, cores)  # the node processes started later inherit the mask
+
+
+def _in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[float, float]]]:
     task = task_for(values["task"], yaml.safe_load(values["task_options"]) or {})
     config = resolve(values, task)
     evolution = Evolution(config, task)

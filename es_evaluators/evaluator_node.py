@@ -26,7 +26,7 @@ from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.ros import convert, services
+from es_optimizer.ros import convert, services, spinning
 from es_optimizer.ros.params import ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED
 from es_optimizer.run.work import GenerationWork, evaluate, task_for
@@ -57,6 +57,7 @@ class EvaluatorNode(Node):
         self.wait_s = params["wait_s"]
         self.evaluator_id = self.get_fully_qualified_name()
         self.latest: Generation | None = None
+        self.arrivals = 0  # Generation messages received
         self.work: GenerationWork | None = None
         self.finished_runs: set[str] = set()
         self.refused_runs: set[str] = set()
@@ -106,6 +107,12 @@ class EvaluatorNode(Node):
     def on_generation(self, msg: Generation) -> None:
         self.latest = msg
         self.work = None  # converted lazily, once per generation
+        self.arrivals += 1
+
+    def idle(self, seconds: float) -> None:
+        """Wait ``seconds``, or less if a new generation arrives (the moment work appears)."""
+        before = self.arrivals
+        spinning.spin_until(self, seconds, lambda: self.arrivals != before)
 
     def current_work(self) -> GenerationWork | None:
         if self.latest is None or self.latest.run_id in self.finished_runs:
@@ -118,11 +125,13 @@ class EvaluatorNode(Node):
         """Ask for a lease and evaluate it; True when work was done."""
         work = self.current_work()
         if work is None:
-            rclpy.spin_once(self, timeout_sec=self.wait_s)
+            self.idle(self.wait_s)
             return False
         request = RequestWork.Request(evaluator_id=self.evaluator_id, families=self.families,
                                       capacity=self.capacity)
-        reply = services.call(self, self.request_client, request, timeout_s=30.0)
+        reply = services.call(self, self.request_client, request, timeout_s=30.0, attempt_s=2.0)
+        self.get_logger().debug(f"request_work: status {reply.status} lease {reply.lease_id} "
+                                f"{len(reply.candidate_ids)} candidates {reply.reason}")
         if reply.status == RequestWork.Response.STATUS_DONE:
             self.finished_runs.add(reply.run_id)
             self.get_logger().info(f"run {reply.run_id} is over")
@@ -132,10 +141,10 @@ class EvaluatorNode(Node):
                 self.refused_runs.add(reply.run_id)
                 self.get_logger().error(f"cannot serve run {reply.run_id}: {reply.reason}")
                 self._set_state(state="error", last_error=reply.reason)
-            rclpy.spin_once(self, timeout_sec=1.0)
+            self.idle(1.0)
             return False
         if reply.status != RequestWork.Response.STATUS_WORK:
-            rclpy.spin_once(self, timeout_sec=self.wait_s)
+            self.idle(self.wait_s)
             return False
         work = self.wait_for_generation(reply.run_id, reply.generation)
         if work is None:
@@ -153,21 +162,18 @@ class EvaluatorNode(Node):
         The lease (a service reply) and the Generation (a topic sample) travel separately, so
         right after a new generation starts the lease can overtake it.
         """
-        deadline = time.monotonic() + timeout_s
-        while True:
+        def arrived() -> bool:
             work = self.current_work()
-            if work is not None and work.run_id == run_id and work.generation == generation:
-                return work
-            if time.monotonic() > deadline:
-                return None
-            rclpy.spin_once(self, timeout_sec=0.05)
+            return work is not None and work.run_id == run_id and work.generation == generation
+
+        return self.current_work() if spinning.spin_until(self, timeout_s, arrived) else None
 
     def evaluate_lease(self, work: GenerationWork, lease: RequestWork.Response) -> None:
         self._set_state(state="evaluating", run_id=work.run_id, generation=work.generation)
         submit = SubmitResults.Request(run_id=work.run_id, generation=work.generation,
                                        evaluator_id=self.evaluator_id, lease_id=lease.lease_id)
         submit.candidate_ids = list(lease.candidate_ids)
-        t0 = time.monotonic()
+        t0, cpu0 = time.monotonic(), time.process_time()
         try:
             task = task_for(work.task, work.task_options)
             result = evaluate(task, work, list(lease.candidate_ids))
@@ -178,6 +184,9 @@ class EvaluatorNode(Node):
             self.get_logger().error(f"evaluation failed: {submit.error}")
             steps = 0
         submit.eval_seconds = time.monotonic() - t0
+        self.get_logger().debug(f"lease {lease.lease_id}: {len(lease.candidate_ids)} candidates "
+                                f"in {submit.eval_seconds:.3f} s wall, "
+                                f"{time.process_time() - cpu0:.3f} s CPU")
         with self._status_lock:
             self._busy_steps += steps
             self._busy_seconds += submit.eval_seconds
@@ -185,7 +194,7 @@ class EvaluatorNode(Node):
             self.status.steps_done += steps
             self.status.state = "idle" if not submit.error else "error"
             self.status.last_error = submit.error
-        reply = services.call(self, self.submit_client, submit, timeout_s=30.0)
+        reply = services.call(self, self.submit_client, submit, timeout_s=60.0, attempt_s=5.0)
         if not reply.accepted:
             self.get_logger().warning(f"results for lease {lease.lease_id} not accepted: "
                                       f"{reply.reason}")
@@ -237,7 +246,7 @@ def run(families: list[str], argv: list[str] | None = None) -> int:
                 if time.monotonic() - last_warning > 10.0:
                     last_warning = time.monotonic()
                     node.get_logger().warning(f"waiting for the optimizer: {exc}")
-                rclpy.spin_once(node, timeout_sec=node.wait_s)
+                node.idle(node.wait_s)
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0

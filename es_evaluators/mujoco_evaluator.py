@@ -2,7 +2,11 @@
 
 import sys
 
-from es_evaluators.evaluator_node import run
+from es_evaluators.threads import single_threaded_numerics
+
+single_threaded_numerics()
+
+from es_evaluators.evaluator_node import run  # noqa: E402  (after the thread limits)
 
 
 def main() -> int:

@@ -12,7 +12,7 @@ from rclpy.node import Node
 
 from es_interfaces.msg import Generation
 from es_interfaces.srv import SubmitResults
-from es_optimizer.ros import services
+from es_optimizer.ros import services, spinning
 from es_optimizer.ros.qos import LATCHED
 from es_optimizer.smoke_demo_talker import sphere
 
@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     deadline = time.monotonic() + 60.0
     try:
         while not inbox and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            spinning.spin_once(node, timeout_sec=0.1)
         if not inbox:
             print("smoke listener: no generation arrived", file=sys.stderr)
             return 1

@@ -26,7 +26,7 @@ from rclpy.node import Node
 import es_tasks
 from es_interfaces.msg import EvaluatorStatus, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.ros import convert
+from es_optimizer.ros import convert, spinning
 from es_optimizer.ros.params import ParameterError, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, STREAM
 from es_optimizer.run import checkpoint, seeds
@@ -140,6 +140,9 @@ class OptimizerNode(Node):
         if req.evaluator_id not in self.evaluators:  # pulled before its first heartbeat
             self.evaluators[req.evaluator_id] = (time.monotonic(), list(req.families))
             self.evaluators_seen.add(req.evaluator_id)
+        for lost in current.leases.release_holder(req.evaluator_id):
+            self.get_logger().info(f"{req.evaluator_id} asks for work while holding lease "
+                                   f"{lost.lease_id}: its reply was lost; re-issuing")
         lease = current.leases.grant(req.evaluator_id, max(1, req.capacity),
                                      len(self.alive(self.config.family)), time.monotonic())
         if lease is None:
@@ -147,6 +150,8 @@ class OptimizerNode(Node):
             resp.reason = "every candidate of this generation is leased"
             return resp
         resp.status = RequestWork.Response.STATUS_WORK
+        self.get_logger().debug(f"lease {lease.lease_id} of generation {current.plan.generation} "
+                                f"to {req.evaluator_id}: {len(lease.candidate_ids)} candidates")
         resp.generation = current.plan.generation
         resp.lease_id = lease.lease_id
         resp.candidate_ids = lease.candidate_ids
@@ -199,6 +204,8 @@ class OptimizerNode(Node):
         keep = [i for i, c in enumerate(ids) if c in fresh]
         current.results.store([ids[i] for i in keep], **{k: v[keep] for k, v in arrays.items()})
         current.results.eval_seconds += float(req.eval_seconds)
+        self.get_logger().debug(f"results of lease {req.lease_id} from {req.evaluator_id}: "
+                                f"{len(keep)} candidates in {req.eval_seconds:.3f} s")
         resp.accepted = True
         resp.reason = "" if len(keep) == len(ids) else \
             f"{len(ids) - len(keep)} duplicate candidate results ignored"
@@ -207,7 +214,7 @@ class OptimizerNode(Node):
     # --- the generation cycle ------------------------------------------------------------
 
     def spin_for(self, seconds: float) -> None:
-        rclpy.spin_once(self, timeout_sec=seconds)
+        spinning.spin_once(self, timeout_sec=seconds)
 
     def evaluate_generation(self) -> _Current:
         plan = self.evolution.plan()
@@ -311,6 +318,7 @@ class OptimizerNode(Node):
         t0 = time.monotonic()
         current = self.evaluate_generation()
         plan, results = current.plan, current.results
+        t_eval = time.monotonic()
         champion = self.evolution.conclude(plan, results)
         post_fit, post_behaviour, post_steps = math.nan, np.zeros(len(self.task.behaviour_names)), 0
         if self.config.post_eval_episodes > 0:
@@ -321,6 +329,7 @@ class OptimizerNode(Node):
                                                        post_steps)
         else:
             improved = False
+        t_post = time.monotonic()
         wall = time.monotonic() - t0
         lam = plan.batch.num_candidates
         gen_steps = int(results.episode_steps.sum()) + post_steps
@@ -349,7 +358,12 @@ class OptimizerNode(Node):
         self.pub_stats.publish(convert.stats_msg(
             row, results.fitness[:lam], results.behaviour[:lam].mean(axis=1),
             tuple(self.task.behaviour_names), post_behaviour))
+        t_publish = time.monotonic()
         checkpoint.save(self.checkpoint_path, self.evolution.state_dict())
+        self.get_logger().debug(
+            f"generation {plan.generation}: evaluation {t_eval - t0:.3f} s, post-evaluation "
+            f"{t_post - t_eval:.3f} s, publishing {t_publish - t_post:.3f} s, checkpoint "
+            f"{time.monotonic() - t_publish:.3f} s")
         self._log_progress(row)
 
     def publish_best(self) -> None:

@@ -15,6 +15,7 @@ from rclpy.node import Node
 
 from es_interfaces.msg import Generation
 from es_interfaces.srv import SubmitResults
+from es_optimizer.ros import spinning
 from es_optimizer.ros.qos import LATCHED
 
 NUM_CANDIDATES = 8
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     deadline = time.monotonic() + 60.0
     try:
         while len(node.received) < NUM_CANDIDATES and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            spinning.spin_once(node, timeout_sec=0.1)
     finally:
         expected = sphere(node.genomes)
         got = np.array([node.received.get(i, np.nan) for i in range(NUM_CANDIDATES)])

@@ -18,7 +18,7 @@ from rclpy.node import Node
 
 from es_interfaces.msg import Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.ros import convert, services
+from es_optimizer.ros import convert, services, spinning
 from es_optimizer.ros.qos import LATCHED
 from es_optimizer.run.work import evaluate, task_for
 
@@ -32,7 +32,7 @@ def main() -> None:
     submit = node.create_client(SubmitResults, "/es/submit_results")
     end = time.monotonic() + 60
     while not inbox and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        spinning.spin_once(node, timeout_sec=0.1)
     work = convert.work_from_msg(inbox[-1])
     lease = services.call(node, request_work, RequestWork.Request(
         evaluator_id="/misbehaving_evaluator", families=["cartpole"], capacity=2))
@@ -67,7 +67,7 @@ def main() -> None:
         names = [n for n, _ in node.get_service_names_and_types()
                  if n.endswith("/evaluate") and "cartpole_evaluator" in n]
         evaluate_service = names[0] if names else None
-        rclpy.spin_once(node, timeout_sec=0.1)
+        spinning.spin_once(node, timeout_sec=0.1)
     client = node.create_client(Evaluate, evaluate_service)
     req = Evaluate.Request(task=work.task, policy_spec_yaml=convert.to_yaml(work.policy),
                            episodes=1, max_steps=10)

@@ -19,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from es_interfaces import msg as es_msg
 from es_interfaces import srv as es_srv
+from es_optimizer.ros import spinning
 
 MESSAGES = ["Generation", "GenerationStats", "Policy", "EvaluatorStatus"]
 SERVICES = ["RequestWork", "SubmitResults", "Evaluate"]
@@ -84,7 +85,7 @@ def run_pub(node: Node) -> None:
         emit(side="pub", type=name, digest=digest(message))
     end = time.monotonic() + 20.0  # stay alive so transient-local samples can be delivered
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        spinning.spin_once(node, timeout_sec=0.1)
 
 
 def run_sub(node: Node) -> None:
@@ -108,7 +109,7 @@ def run_sub(node: Node) -> None:
         node.create_subscription(getattr(es_msg, n), f"/test/{n}", keep(n), QOS)
     end = time.monotonic() + 30.0
     while len(got) < len(MESSAGES) and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        spinning.spin_once(node, timeout_sec=0.1)
 
 
 def run_server(node: Node) -> None:
@@ -128,7 +129,7 @@ def run_server(node: Node) -> None:
         node.create_service(getattr(es_srv, n), f"/test/{n}", handler(n))
     end = time.monotonic() + 30.0
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        spinning.spin_once(node, timeout_sec=0.1)
 
 
 def run_client(node: Node) -> None:

@@ -34,7 +34,7 @@ bool evaluate_centre              # when true, candidate id num_candidates denot
 uint32 episodes                   # episodes per candidate; fitness is their mean return
 uint32 max_steps                  # episode length limit in environment (control) steps
 int64[] episode_seeds             # [episodes] seeds of the episode initial conditions, shared by all candidates
-float32 action_noise              # std of Gaussian noise added to every action (0: none)
+float64 action_noise              # std of Gaussian action noise (0: none); float64, the very value the optimizer uses
 bool normalise                    # apply the observation normaliser (o - mean) / std, clipped to +-5
 float64[] obs_mean                # [obs_dim] normaliser mean (empty when normalise is false)
 float64[] obs_std                 # [obs_dim] normaliser std, >= 0.1 by construction

@@ -47,6 +47,14 @@ class LeaseBook:
         if lease is not None:
             self.free = sorted(set(self.free) | (set(lease.candidate_ids) & self.pending))
 
+    def release_holder(self, evaluator_id: str) -> list[Lease]:
+        """Release every lease of ``evaluator_id``: it asks for work, so it is not working on
+        them (evaluators take one lease at a time) — its earlier answer was lost."""
+        held = [lease for lease in self.leases.values() if lease.evaluator_id == evaluator_id]
+        for lease in held:
+            self.release(lease.lease_id)
+        return held
+
     def grant(self, evaluator_id: str, capacity: int, alive: int, now: float) -> Lease | None:
         """Lease up to ``capacity`` ids, sharing the generation fairly among ``alive``
         evaluators (ceil(total / alive)), lowest ids first. None when nothing is free."""

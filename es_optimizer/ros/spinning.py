@@ -1,0 +1,46 @@
+"""``spin_once`` that really waits.
+
+``rclpy.spin_once(node, timeout_sec=t)`` adds the node to the global executor and removes it
+again on every call; adding a node triggers the executor's guard condition, so the wait wakes
+at once and a "wait up to 0.1 s" loop spins at ~1 kHz (measured: an idle evaluator sent
+~1,000 lease requests a second). Each node here gets one executor of its own, added once.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+
+def executor_of(node: Node) -> SingleThreadedExecutor:
+    """The node's own executor (created and joined on first use)."""
+    executor = getattr(node, "_es_executor", None)
+    if executor is None:
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        node._es_executor = executor
+    return executor
+
+
+def spin_once(node: Node, timeout_sec: float) -> None:
+    """Run at most one ready callback of ``node``, waiting up to ``timeout_sec`` for one."""
+    executor_of(node).spin_once(timeout_sec=timeout_sec)
+
+
+def spin_until(node: Node, seconds: float, done: Callable[[], bool] = lambda: False) -> bool:
+    """Process ``node``'s callbacks until ``done()`` or ``seconds`` pass; True if ``done()``.
+
+    A single ``spin_once`` is no way to wait: it also returns after running any pending
+    executor task (a finished service future leaves one behind), so an idle loop built on it
+    fires requests at ~1 kHz.
+    """
+    end = time.monotonic() + seconds
+    while not done():
+        remaining = end - time.monotonic()
+        if remaining <= 0:
+            return False
+        spin_once(node, remaining)
+    return True
