@@ -22,20 +22,18 @@ import random
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from es_optimizer.evolve_cli import parse_overrides, read_params  # noqa: E402
-from es_optimizer.run import checkpoint, seeds  # noqa: E402
+from es_optimizer.run import checkpoint  # noqa: E402
 from es_optimizer.run.config import PARAMETERS, resolve  # noqa: E402
-from es_optimizer.run.evolution import Evolution  # noqa: E402
-from es_optimizer.run.work import evaluate, task_for, work_of  # noqa: E402
+from es_optimizer.run.local import evolve_locally  # noqa: E402
+from es_optimizer.run.work import task_for  # noqa: E402
 
 
 def values_of(params: dict, overrides: dict[str, str]) -> dict:
@@ -58,34 +56,9 @@ def in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[
 
 def _in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[float, float]]]:
     task = task_for(values["task"], yaml.safe_load(values["task_options"]) or {})
-    config = resolve(values, task)
-    evolution = Evolution(config, task)
-    walls, fitness = [], []
-    for _ in range(generations):
-        t0 = time.perf_counter()
-        plan = evolution.plan()
-        work = work_of(config, plan)
-        results = evolution.new_results(plan)
-        batch = evaluate(task, work, plan.candidate_ids)
-        results.store(plan.candidate_ids, fitness=batch.fitness,
-                      episode_returns=batch.episode_returns, episode_steps=batch.episode_steps,
-                      behaviour=batch.behaviour, obs_sum=batch.obs_sum,
-                      obs_sumsq=batch.obs_sumsq, obs_count=batch.obs_count)
-        champion = evolution.conclude(plan, results)
-        lam = plan.batch.num_candidates
-        fitness.append((float(results.fitness[:lam].max()), float(results.fitness[:lam].mean())))
-        if config.post_eval_episodes:
-            post = task.evaluate(
-                champion.genome[None], config.policy,
-                episode_seeds=seeds.post_eval_seeds(config.seed, plan.generation,
-                                                    config.post_eval_episodes),
-                noise_keys=np.array([seeds.post_eval_noise_key(config.seed, plan.generation)]),
-                max_steps=config.max_steps, action_noise=config.action_noise,
-                normaliser=plan.normaliser)
-            evolution.record_post_eval(plan, champion, float(post.fitness[0]),
-                                       post.behaviour[0].mean(axis=0), int(post.steps[0]))
-        walls.append(time.perf_counter() - t0)
-    return walls, fitness
+    run = evolve_locally(resolve(values, task), task, generations)
+    return [g.wall_s for g in run], [(float(g.fitness.max()), float(g.fitness.mean()))
+                                     for g in run]
 
 
 def distributed(params_path: Path, overrides: dict[str, str], generations: int,

@@ -69,8 +69,9 @@ class System:
         return self.start("es_optimizer.recorder_node", "-p", f"runs_dir:={self.runs}",
                           name="recorder")
 
-    def evaluator(self, index: int, *ros_args: str) -> subprocess.Popen:
-        return self.start("es_evaluators.cartpole_evaluator", *ros_args, name=f"evaluator{index}")
+    def evaluator(self, index: int, *ros_args: str, family: str = "cartpole") -> subprocess.Popen:
+        return self.start(f"es_evaluators.{family}_evaluator", *ros_args,
+                          name=f"evaluator{index}")
 
     def optimizer(self, params: Path, *overrides: str, name: str = "optimizer"):
         args = ["--params-file", str(params)]
@@ -116,8 +117,9 @@ def run_short(tmp_path: Path, env: dict[str, str], run_id: str, evaluators: int,
                          run_id=run_id, runs_dir=str(system.runs))
     try:
         system.recorder()
+        family = extra.get("task", SHORT_RUN["task"]).split("/")[0]
         for i in range(evaluators):
-            system.evaluator(i)
+            system.evaluator(i, family=family)
         opt = system.optimizer(params)
         assert system.finish(opt) == 0, system.log(opt)
     finally:

@@ -182,3 +182,26 @@ def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
                         "evaluator for task cartpole/LongDoublePole")
     finally:
         system.stop_all()
+
+
+def test_nodes_reproduce_the_in_process_run_on_mujoco(tmp_path):
+    """Action noise, the normaliser and seeded candidates cross the wire without losing a bit:
+    two MuJoCo evaluators give exactly the numbers of the same run done in one process."""
+    import yaml
+
+    import es_tasks
+    from es_optimizer.run.config import PARAMETERS, resolve
+    from es_optimizer.run.local import evolve_locally
+
+    extra = {"task": "mujoco/HalfCheetah", "popsize": 6, "episodes": 1, "max_steps": 40,
+             "post_eval_episodes": 3, "max_generations": 3, "obs_sample_probability": 1.0}
+    run = read_run(run_short(tmp_path, isolated_ros_env(), "cheetah", evaluators=2, **extra))
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    values.update(yaml.safe_load(yaml.safe_dump({**SHORT_RUN, **extra})))
+    task = es_tasks.make(extra["task"])
+    local = evolve_locally(resolve(values, task), task, 3)
+    assert run.generations == [0, 1, 2]
+    for g in local:
+        np.testing.assert_array_equal(run.fitness[g.generation], g.fitness)
+        np.testing.assert_array_equal(run.centres[g.generation], g.centre)
+    assert [r.post_eval_fitness for r in run.rows] == [g.post_eval_fitness for g in local]
