@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-import yaml
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -33,6 +32,7 @@ from es_optimizer.run import checkpoint, seeds
 from es_optimizer.run.config import PARAMETERS, ConfigError, RunConfig, resolve
 from es_optimizer.run.evolution import Champion, Evolution, GenerationPlan, GenerationResults
 from es_optimizer.run.leases import LeaseBook
+from es_optimizer.run.policy_file import save_policy
 from es_optimizer.run.work import GenerationWork, task_for, work_of
 
 #: A candidate whose results are rejected this often for NaN fitness stops the run.
@@ -372,20 +372,18 @@ class OptimizerNode(Node):
                                  self.config.policy, self.task.obs_dim, self.task.act_dim, best,
                                  tuple(self.task.behaviour_names), time.time())
         self.pub_best.publish(msg)
-        export = {
+        meta = {
             "run_id": self.config.run_id, "generation": best.generation, "task": self.config.task,
             "task_options": self.config.task_options, "policy": self.config.policy,
             "obs_dim": self.task.obs_dim, "act_dim": self.task.act_dim,
             "fitness": best.fitness, "normalise": best.normaliser is not None,
-            "obs_mean": None if best.normaliser is None else best.normaliser.mean.tolist(),
-            "obs_std": None if best.normaliser is None else best.normaliser.std.tolist(),
             "behaviour": dict(zip(self.task.behaviour_names, best.behaviour.tolist(),
                                   strict=True)),
-            "genome": best.genome.astype(float).tolist(),
         }
-        tmp = self.run_dir / "best_policy.yaml.tmp"
-        tmp.write_text(yaml.safe_dump(export, sort_keys=False))
-        tmp.replace(self.run_dir / "best_policy.yaml")
+        normaliser = best.normaliser
+        save_policy(self.run_dir, meta, best.genome,
+                    None if normaliser is None else normaliser.mean,
+                    None if normaliser is None else normaliser.std)
 
     def _log_progress(self, row: dict[str, Any], force: bool = False) -> None:
         now = time.monotonic()

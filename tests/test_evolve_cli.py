@@ -24,7 +24,8 @@ def test_short_run_leaves_a_complete_run_directory(tmp_path):
         cwd=REPO, env=isolated_ros_env(), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     run = runs / "demo"
-    for name in ("checkpoint.pkl", "best_policy.yaml", "learning_curve.png", "config.yaml",
+    for name in ("checkpoint.pkl", "best_policy.yaml", "best_policy.npz", "learning_curve.png",
+                 "config.yaml",
                  "bag/metadata.yaml", "logs/evaluator_1.log"):
         assert (run / name).exists(), name
     assert "finished demo: 3 generations" in result.stdout + result.stderr

@@ -18,6 +18,7 @@ from system import RECORDED_RUN, SHORT_RUN, System, params_file, run_short
 
 from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
+from es_optimizer.run.policy_file import load_policy
 
 GENERATIONS = list(range(SHORT_RUN["max_generations"]))
 
@@ -42,10 +43,14 @@ def test_two_evaluators_and_recorder_finish_and_record_every_generation(tmp_path
     assert run.generations == GENERATIONS
     assert all(len(run.fitness[g]) == SHORT_RUN["popsize"] for g in GENERATIONS)
     assert run.parameters["task"] == "cartpole/LongDoublePole"
-    assert len([e for e in run.evaluators if "cartpole_evaluator" in e.evaluator_id]) == 2
+    # Heartbeats carry the run id of an evaluator's last work: one too slow to get any lease
+    # of this short run is not recorded.
+    assert 1 <= len([e for e in run.evaluators if "cartpole_evaluator" in e.evaluator_id]) <= 2
     assert run.best is not None and run.best.genome.size == 165
     assert (tmp_path / "runs/two/checkpoint.pkl").is_file()
-    assert (tmp_path / "runs/two/best_policy.yaml").is_file()
+    saved = load_policy(tmp_path / "runs/two")
+    np.testing.assert_array_equal(saved["genome"], run.best.genome)
+    assert saved["fitness"] == run.best.fitness and saved["task"] == "cartpole/LongDoublePole"
     assert_same_run(run, reference)
 
 

@@ -1,0 +1,45 @@
+"""The run's best policy on disk: ``best_policy.yaml`` (what it is) + ``best_policy.npz``
+(its numbers).
+
+Everything a controller needs: task, policy spec, observation/action sizes, the genome and
+the normaliser. The arrays go to ``.npz`` because writing 166,673 floats as YAML text takes
+seconds, and this is written whenever the post-evaluated best improves. Both files are
+replaced atomically, the arrays first, so the YAML never names numbers that are not there.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+YAML_NAME, ARRAYS_NAME = "best_policy.yaml", "best_policy.npz"
+
+
+def save_policy(run_dir: Path, meta: dict[str, Any], genome: np.ndarray,
+                obs_mean: np.ndarray | None, obs_std: np.ndarray | None) -> None:
+    """Write the policy of ``meta`` (plain values) with its arrays into ``run_dir``."""
+    arrays = {"genome": np.asarray(genome, dtype=np.float32)}
+    if obs_mean is not None:
+        arrays.update(obs_mean=np.asarray(obs_mean, np.float64),
+                      obs_std=np.asarray(obs_std, np.float64))
+    tmp = run_dir / (ARRAYS_NAME + ".tmp")
+    with open(tmp, "wb") as handle:
+        np.savez(handle, **arrays)
+    os.replace(tmp, run_dir / ARRAYS_NAME)
+    text = yaml.safe_dump({**meta, "arrays": ARRAYS_NAME, "genome_length": int(genome.size)},
+                          sort_keys=False)
+    tmp = run_dir / (YAML_NAME + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, run_dir / YAML_NAME)
+
+
+def load_policy(run_dir: Path) -> dict[str, Any]:
+    """The saved policy: its metadata with ``genome`` (and ``obs_mean``/``obs_std``) arrays."""
+    meta = yaml.safe_load((Path(run_dir) / YAML_NAME).read_text())
+    with np.load(Path(run_dir) / meta["arrays"]) as arrays:
+        meta.update({name: arrays[name] for name in arrays.files})
+    return meta
