@@ -4,8 +4,8 @@ For a params file (default: HalfCheetah, popsize 40) it runs G generations twice
   (a) in one process pinned to one core: Evolution.plan → evaluate every candidate →
       conclude → post-evaluate, the very code the nodes run, without any middleware;
   (b) an optimizer node and N evaluator nodes (separate processes, real DDS, localhost).
-It prints the speed-up (a)/(b) over the generations after the first (warm-up: JIT caches,
-noise tables, simulator start-up), and the share of (b)'s wall time not spent inside
+It prints the speed-up (a)/(b) over the generations after the first two (warm-up: JIT
+caches, noise tables, simulator start-up), and the share of (b)'s wall time not spent inside
 evaluation, 1 − Σ eval_seconds / (N · Σ wall). Both runs must give the same fitness
 (best and mean of every generation), which the script checks. No assertion on time: the
 machine is shared and noisy.
@@ -27,6 +27,8 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
+#: Generations left out of the timing: JIT caches, noise tables and simulators start up.
+WARM_UP = 2
 sys.path.insert(0, str(REPO))
 
 from es_optimizer.evolve_cli import parse_overrides, read_params  # noqa: E402
@@ -98,17 +100,17 @@ def main() -> None:
     walls, fitness = in_process(values, args.generations)
     rows = distributed(args.params, overrides, args.generations, args.evaluators, family)
     same = fitness == [(r["fitness_best"], r["fitness_mean"]) for r in rows]
-    steady = slice(1, None)
+    steady = slice(WARM_UP, None)
     base = sum(walls[steady])
     wall = sum(r["generation_wall_s"] for r in rows[steady])
     evals = sum(r["eval_seconds"] for r in rows[steady])
-    steps = rows[-1]["steps_used"] - rows[0]["steps_used"]
+    steps = rows[-1]["steps_used"] - rows[WARM_UP - 1]["steps_used"]
     print(f"task {values['task']}, popsize {values.get('popsize')}, "
-          f"{args.generations - 1} timed generations (+1 warm-up); identical fitness in both "
-          f"runs: {same}")
+          f"{args.generations - WARM_UP} timed generations (+{WARM_UP} warm-up); identical "
+          f"fitness in both runs: {same}")
     print(f"one process, one core : {base:8.3f} s  ({steps / base:10.0f} env-steps/s)")
     print(f"{args.evaluators} evaluator nodes     : {wall:8.3f} s  ({steps / wall:10.0f} "
-          f"env-steps/s, {(args.generations - 1) / wall:.2f} generations/s)")
+          f"env-steps/s, {(args.generations - WARM_UP) / wall:.2f} generations/s)")
     print(f"speed-up              : {base / wall:8.2f}  (target >= 1.9)")
     print(f"not in evaluation     : {100 * (1 - evals / (args.evaluators * wall)):8.1f} %"
           f"  (target <= 5 %)")

@@ -26,6 +26,7 @@ from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
+from es_optimizer.algorithms.noise import get_table
 from es_optimizer.ros import convert, services, spinning
 from es_optimizer.ros.params import ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED
@@ -119,6 +120,8 @@ class EvaluatorNode(Node):
             return None
         if self.work is None:
             self.work = convert.work_from_msg(self.latest)
+            if self.work.batch.seeded:  # build the noise table now, not inside the first lease
+                get_table(self.work.batch.noise_seed, self.work.batch.noise_table_size)
         return self.work
 
     def pull_once(self) -> bool:
