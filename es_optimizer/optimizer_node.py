@@ -383,7 +383,8 @@ class OptimizerNode(Node):
         normaliser = best.normaliser
         save_policy(self.run_dir, meta, best.genome,
                     None if normaliser is None else normaliser.mean,
-                    None if normaliser is None else normaliser.std)
+                    None if normaliser is None else normaliser.std,
+                    self.task.action_low, self.task.action_high)
 
     def _log_progress(self, row: dict[str, Any], force: bool = False) -> None:
         now = time.monotonic()

@@ -87,6 +87,9 @@ class Task(abc.ABC):
     act_dim: int
     behaviour_names: tuple[str, ...] = ()
     settings: dict[str, Any]
+    #: Action bounds [act_dim] where the task has them (bins outputs span them); None if not.
+    action_low: np.ndarray | None = None
+    action_high: np.ndarray | None = None
 
     @abc.abstractmethod
     def evaluate(

@@ -14,6 +14,10 @@ from collections.abc import Callable
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+#: Longest single wait of spin_until, so that a condition no callback signals (the graph: a
+#: subscriber appearing) is still seen promptly.
+POLL_S = 0.1
+
 
 def executor_of(node: Node) -> SingleThreadedExecutor:
     """The node's own executor (created and joined on first use)."""
@@ -42,5 +46,5 @@ def spin_until(node: Node, seconds: float, done: Callable[[], bool] = lambda: Fa
         remaining = end - time.monotonic()
         if remaining <= 0:
             return False
-        spin_once(node, remaining)
+        spin_once(node, min(remaining, POLL_S))
     return True

@@ -20,12 +20,17 @@ YAML_NAME, ARRAYS_NAME = "best_policy.yaml", "best_policy.npz"
 
 
 def save_policy(run_dir: Path, meta: dict[str, Any], genome: np.ndarray,
-                obs_mean: np.ndarray | None, obs_std: np.ndarray | None) -> None:
+                obs_mean: np.ndarray | None, obs_std: np.ndarray | None,
+                action_low: np.ndarray | None = None,
+                action_high: np.ndarray | None = None) -> None:
     """Write the policy of ``meta`` (plain values) with its arrays into ``run_dir``."""
     arrays = {"genome": np.asarray(genome, dtype=np.float32)}
     if obs_mean is not None:
         arrays.update(obs_mean=np.asarray(obs_mean, np.float64),
                       obs_std=np.asarray(obs_std, np.float64))
+    if action_low is not None:
+        arrays.update(action_low=np.asarray(action_low, np.float64),
+                      action_high=np.asarray(action_high, np.float64))
     tmp = run_dir / (ARRAYS_NAME + ".tmp")
     with open(tmp, "wb") as handle:
         np.savez(handle, **arrays)

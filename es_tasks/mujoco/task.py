@@ -39,13 +39,13 @@ class MujocoTask(Task):
         self.name = f"mujoco/{env_name}"
         self.obs_dim = self.episodes.obs_dim
         self.act_dim = self.episodes.act_dim
+        self.action_low, self.action_high = self.episodes.action_low, self.episodes.action_high
         self.behaviour_names = self.episodes.env.position_names
         self.settings = settings_for(self.name)
 
     def _policy(self, spec: dict[str, Any], genomes: np.ndarray):
         return make_policy(
-            spec, self.obs_dim, self.act_dim, genomes,
-            self.episodes.action_low, self.episodes.action_high,
+            spec, self.obs_dim, self.act_dim, genomes, self.action_low, self.action_high,
         )  # fmt: skip
 
     def evaluate(
