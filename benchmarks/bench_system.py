@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import signal
 import subprocess
 import sys
 import tempfile
@@ -31,8 +32,8 @@ REPO = Path(__file__).resolve().parents[1]
 WARM_UP = 2
 sys.path.insert(0, str(REPO))
 
-from es_optimizer.evolve_cli import parse_overrides, read_params  # noqa: E402
-from es_optimizer.run import checkpoint  # noqa: E402
+from es_optimizer.bag.reader import read_run  # noqa: E402
+from es_optimizer.evolve_cli import family_of, parse_overrides, read_params  # noqa: E402
 from es_optimizer.run.config import PARAMETERS, resolve  # noqa: E402
 from es_optimizer.run.local import evolve_locally  # noqa: E402
 from es_optimizer.run.work import task_for  # noqa: E402
@@ -65,25 +66,30 @@ def _in_process(values: dict, generations: int) -> tuple[list[float], list[tuple
 
 def distributed(params_path: Path, overrides: dict[str, str], generations: int,
                 evaluators: int, family: str) -> list[dict]:
-    """History rows of the same run done by an optimizer node and ``evaluators`` nodes."""
+    """Per-generation rows (from the recorded bag) of the same run done by an optimizer node,
+    ``evaluators`` evaluator nodes and a recorder."""
     runs = Path(tempfile.mkdtemp(prefix="bench_system_"))
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 200)), PYTHONUNBUFFERED="1")
-    procs = [subprocess.Popen([sys.executable, "-m", f"es_evaluators.{family}_evaluator"],
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for _ in range(evaluators)]
+    nodes = [f"es_evaluators.{family}_evaluator"] * evaluators
+    recorder = ["es_optimizer.recorder_node", "--ros-args", "-p", f"runs_dir:={runs}",
+                "-p", "run_id:=bench"]
+    procs = [subprocess.Popen([sys.executable, "-m", *command], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for command in [recorder, *([n] for n in nodes)]]
     args = ["--params-file", str(params_path)]
     for name, value in {**overrides, "max_generations": str(generations), "run_id": "bench",
-                        "runs_dir": str(runs), "log_interval_s": "1000"}.items():
+                        "runs_dir": str(runs), "log_interval_s": "1000",
+                        "wait_for_recorder": "true"}.items():
         args += ["-p", f"{name}:={value}"]
     try:
         subprocess.run([sys.executable, "-m", "es_optimizer.optimizer_node", "--ros-args",
                         *args], env=env, check=True)
     finally:
         for proc in procs:
-            proc.terminate()
+            proc.send_signal(signal.SIGINT)  # the recorder finalises its last piece
             proc.wait()
-    return checkpoint.load(runs / "bench/checkpoint.pkl")["history"]
+    return [row.__dict__ for row in read_run(runs / "bench/bag", arrays=False).rows]
 
 
 def main() -> None:
@@ -95,7 +101,7 @@ def main() -> None:
     args = parser.parse_intermixed_args()
     overrides = parse_overrides(args.overrides)
     values = values_of(read_params(args.params), overrides)
-    family = values["task"].split("/")[0]
+    family = family_of(values["task"])
 
     walls, fitness = in_process(values, args.generations)
     rows = distributed(args.params, overrides, args.generations, args.evaluators, family)

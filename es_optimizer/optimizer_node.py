@@ -83,6 +83,7 @@ class OptimizerNode(Node):
         self.evaluate_clients: dict[str, Any] = {}
         self._last_log = -math.inf
         self._last_logged_generation = -1
+        self.last_row: dict[str, Any] | None = None  # the latest generation's statistics
         self._last_wait_log = -math.inf
         self.get_logger().info(
             f"run {self.config.run_id}: {self.config.algorithm} on {self.config.task} "
@@ -352,7 +353,7 @@ class OptimizerNode(Node):
             "env_steps_per_s": gen_steps / wall if wall > 0 else 0.0,
             "champion": champion.source,
         }
-        self.evolution.history.append(row)
+        self.last_row = row
         if improved:  # before the stats: the recorder closes a bag piece on the stats
             self.publish_best()
         self.pub_stats.publish(convert.stats_msg(
@@ -414,8 +415,8 @@ class OptimizerNode(Node):
             self.wait_for_recorder()
         while not self.evolution.done:
             self.step()
-        if self.evolution.history:
-            self._log_progress(self.evolution.history[-1], force=True)
+        if self.last_row is not None:
+            self._log_progress(self.last_row, force=True)
         self.finished = True
         best = self.evolution.best
         self.get_logger().info(

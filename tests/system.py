@@ -12,6 +12,7 @@ from pathlib import Path
 import yaml
 
 from conftest import REPO
+from es_optimizer.evolve_cli import family_of
 
 #: A short double-pole run: 6 generations of 10 candidates (+ centre) × 5 episodes.
 SHORT_RUN = {
@@ -117,7 +118,7 @@ def run_short(tmp_path: Path, env: dict[str, str], run_id: str, evaluators: int,
                          run_id=run_id, runs_dir=str(system.runs))
     try:
         system.recorder()
-        family = extra.get("task", SHORT_RUN["task"]).split("/")[0]
+        family = family_of(extra.get("task", SHORT_RUN["task"]))
         for i in range(evaluators):
             system.evaluator(i, family=family)
         opt = system.optimizer(params)

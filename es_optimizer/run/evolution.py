@@ -23,7 +23,7 @@ from es_tasks import policies
 from es_tasks.base import Normaliser, Task
 from es_tasks.normaliser import RunningStats
 
-STATE_VERSION = 1
+STATE_VERSION = 2  # 2: no per-generation history (it lives in the bag)
 
 
 @dataclass
@@ -116,7 +116,6 @@ class Evolution:
         self.steps_used = 0
         self.generation = 0
         self.best: BestPolicy | None = None
-        self.history: list[dict[str, Any]] = []
 
     # --- the generation cycle ------------------------------------------------------------------
 
@@ -182,7 +181,6 @@ class Evolution:
             "steps_used": self.steps_used,
             "generation": self.generation,
             "best": None if self.best is None else self.best.__dict__.copy(),
-            "history": list(self.history),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -194,4 +192,3 @@ class Evolution:
         self.steps_used = int(state["steps_used"])
         self.generation = int(state["generation"])
         self.best = None if state["best"] is None else BestPolicy(**state["best"])
-        self.history = list(state["history"])
