@@ -44,6 +44,14 @@ PARAMETERS = [
 UNLIMITED = 2**31 - 1
 
 
+def published_later(msg: Generation, known: Generation) -> bool:
+    """Whether ``msg`` was published after ``known``. A generation numbered below the one
+    known is current when published later: an optimizer resumed from its checkpoint goes on
+    from there, while generations after it (published before the crash, their post-evaluation
+    still out) are gone. Re-sent old generations keep their first stamp."""
+    return (msg.stamp.sec, msg.stamp.nanosec) > (known.stamp.sec, known.stamp.nanosec)
+
+
 def default_node_name(family: str) -> str:
     """``<family>_evaluator_<host>_<pid>``: unique across processes and machines."""
     host = re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname())
@@ -123,7 +131,8 @@ class EvaluatorNode(Node):
             self.refuse("a generation", msg.run_id, unauthentic)
             return
         known = self.latest.get(msg.run_id)
-        if known is not None and msg.generation < known.generation:
+        if known is not None and msg.generation < known.generation and not published_later(
+                msg, known):
             return  # a resumed optimizer re-sending old generations for its recorder
         self.latest[msg.run_id] = msg
         self.works.pop(msg.run_id, None)  # converted lazily, once per generation

@@ -80,6 +80,10 @@ if(DEFINED SKBUILD)
     install(FILES "${_es_packaging}/${_pkg}.package.xml"
       DESTINATION share/${_pkg} RENAME package.xml)
   endforeach()
+  # What a shell with a ROS 2 distro sources to find the prefix (docs/toolchain.md): the
+  # files find the prefix from their own location, like the launchers.
+  install(FILES "${_es_packaging}/local_setup.sh" "${_es_packaging}/local_setup.bash"
+    DESTINATION share/es_ros2)
   # Do not record pip's temporary build environment as a parent prefix.
   set(ENV{AMENT_PREFIX_PATH} "")
 endif()

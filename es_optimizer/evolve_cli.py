@@ -273,7 +273,25 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-recorder", action="store_true", help="do not record a bag")
     parser.add_argument("--network", action="store_true",
                         help="let DDS discovery leave this machine (evaluators elsewhere)")
+    parser.add_argument("--replay", type=float, metavar="SECONDS",
+                        help="at the end of a finished run, write runs/<id>/replay.mp4 of "
+                             "the best policy, at most SECONDS of simulated time (es-replay)")
     return parser
+
+
+def replay_best(run_dir: Path, seconds: float) -> None:
+    """es-replay of the finished run's best policy (its own process: a failure to render
+    says why and leaves the finished run and es-evolve's exit code alone)."""
+    command = [sys.executable, "-m", "es_optimizer.replay_cli", str(run_dir),
+               "--seconds", repr(seconds)]
+    try:
+        rc = subprocess.run(command, preexec_fn=_die_with_parent).returncode
+    except Stopped:
+        print("es-evolve: replay interrupted; the run itself is complete", flush=True)
+        return
+    if rc != 0:
+        print(f"es-evolve: the replay failed ({describe_exit(rc)}); the run is complete; "
+              f"retry with: es-replay {run_dir}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -283,6 +301,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--evaluators must be >= 0, got {args.evaluators}")
     if not args.params.is_file():
         parser.error(f"params file {args.params} does not exist")
+    if args.replay is not None and not 0 < args.replay < float("inf"):
+        parser.error(f"--replay must be a number of seconds > 0, got {args.replay}")
 
     params = read_params(args.params)
     overrides = parse_overrides(args.overrides)
@@ -347,6 +367,8 @@ def main(argv: list[str] | None = None) -> int:
         png = learning_curve(run_dir)
         if png is not None:
             print(f"es-evolve: learning curve {png}")
+    if rc == 0 and args.replay is not None and (run_dir / "best_policy.yaml").is_file():
+        replay_best(run_dir, args.replay)
     if rc == 0:
         print(f"es-evolve: done; run directory {run_dir} (inspect with: es-inspect {run_dir}/bag)")
     return rc

@@ -15,6 +15,7 @@ import fcntl
 import os
 import sys
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,7 @@ from es_optimizer.run.config import PARAMETERS, ConfigError, configure
 from es_optimizer.run.evaluators import EvaluatorRegistry
 from es_optimizer.run.generation import GenerationInProgress, RunAborted, admit, offer_work
 from es_optimizer.run.outbox import Outbox
+from es_optimizer.run.pipeline import Concluded, Pipeline
 from es_optimizer.run.post_eval import (
     EpisodeResults,
     PostEvalSchedule,
@@ -189,54 +191,41 @@ class OptimizerNode(Node):
     def spin_for(self, seconds: float) -> None:
         spinning.spin_once(self, timeout_sec=seconds)
 
-    def evaluate_generation(self) -> GenerationInProgress:
+    def start_generation(self) -> GenerationInProgress:
+        """Plan the next generation and hand it out (publish its Generation message)."""
         plan = self.evolution.plan()
         work = work_of(self.config, plan)
         current = GenerationInProgress(plan, work, self.evolution.new_results(plan),
                                        self.config.lease_timeout_s, time.monotonic())
         self.current = current
         self.publish(names.GENERATION, convert.generation_msg(work, time.time()))
-        while not current.complete or (self.recorder is not None and
-                                       self.recorder.holds_first_generation(plan.generation)):
-            self.spin_for(0.05)
-            now = time.monotonic()
-            current.tick(now, self.evaluators.dead(now))
-            self.progress.waiting(bool(self.alive()), now)
-        self.current = None
         return current
+
+    def evaluating(self, current: GenerationInProgress) -> bool:
+        """Whether ``current`` still waits: for results, or (the first generation) for the
+        run's own recorder to confirm it."""
+        return not current.complete or (self.recorder is not None and
+                                        self.recorder.holds_first_generation(current.generation))
 
     def _client(self, name: str) -> Any:
         if name not in self.evaluate_clients:
             self.evaluate_clients[name] = self.create_client(Evaluate, f"{name}/evaluate")
         return self.evaluate_clients[name]
 
+    def spread(self, conditions: EvalConditions, genome: Any) -> SpreadEvaluation:
+        """One genome on the episodes of ``conditions``, to be split over the evaluators (a
+        post-evaluation, the final test); :meth:`SpreadEvaluation.poll` moves it on."""
+        return SpreadEvaluation(self, conditions, genome)
+
     def evaluate_spread(self, conditions: EvalConditions, genome: Any) -> EpisodeResults:
-        """One genome on the episodes of ``conditions``, split over the evaluators alive (a
-        post-evaluation, the final test)."""
-        config = self.config
-        schedule = PostEvalSchedule(conditions, len(self.alive()), config.lease_timeout_s)
-        futures: dict[int, Any] = {}
-        while not schedule.complete:
-            alive = self.alive()
-            ready = [e for e in alive if self._client(e).service_is_ready()]
-            for chunk, name in schedule.assign(ready, time.monotonic()):
-                request = convert.evaluate_request(config.task, config.task_options,
-                                                   config.policy, genome,
-                                                   schedule.chunk_conditions(chunk))
-                request.nonce = new_nonce()
-                futures[chunk] = (self._client(name).call_async(self.signer.sign(request)),
-                                  request.nonce)
-            self.progress.waiting(bool(alive), time.monotonic())
+        """:meth:`spread`, waited for, on whichever evaluators are ready."""
+        evaluation = self.spread(conditions, genome)
+        while not evaluation.complete:
+            ready = self.ready_evaluators()
+            evaluation.poll([e for e in ready if e not in evaluation.schedule.busy])
+            self.progress.waiting(bool(ready), time.monotonic())
             self.spin_for(0.05)
-            for chunk, (name, _) in list(schedule.running.items()):
-                if futures[chunk][0].done():
-                    future, nonce = futures.pop(chunk)
-                    self.take_evaluation(schedule, chunk, name, future.result(), nonce)
-            for chunk, name in schedule.lost(time.monotonic(), self.alive()):
-                self._client(name).remove_pending_request(futures.pop(chunk)[0])
-                self.get_logger().warning(f"{name} did not answer an evaluation request; "
-                                          f"re-sending its episodes")
-        return schedule.result()
+        return evaluation.result()
 
     def take_evaluation(self, schedule: PostEvalSchedule, chunk: int, name: str,
                         response: Evaluate.Response, nonce: int) -> None:
@@ -254,21 +243,80 @@ class OptimizerNode(Node):
             self.refuse("an evaluation", name, str(exc))
             schedule.retry(chunk)
 
-    def step(self) -> None:
-        """One whole generation: evaluate, tell, post-evaluate, publish, checkpoint."""
-        t0 = time.monotonic()
-        current = self.evaluate_generation()
-        plan, results = current.plan, current.results
-        champion = self.evolution.conclude(plan, results)
-        post = None
-        if self.config.post_eval_episodes > 0:
-            conditions = post_eval_conditions(self.config, plan.generation, plan.normaliser)
-            post = self.evaluate_spread(conditions, champion.genome)
-        improved = self.evolution.keep_best(plan, results, champion, post)
-        row = self.evolution.stats_row(plan, results, champion, post,
-                                       wall_s=time.monotonic() - t0,
-                                       evaluators_alive=len(self.alive()), stamp=time.time())
-        if improved:  # before the stats: the recorder closes a bag piece on the stats
+    def ready_evaluators(self) -> list[str]:
+        return [e for e in self.alive() if self._client(e).service_is_ready()]
+
+    def post_eval_takers(self, busy: set[str]) -> list[str]:
+        """Evaluators to send a post-evaluation chunk now. While a generation has candidates
+        left to lease, only those holding a lease: the chunk waits in their queue and runs
+        when they submit, which fills the gap at the next generation boundary instead of
+        delaying this generation's candidates."""
+        ready = [e for e in self.ready_evaluators() if e not in busy]
+        current = self.current
+        if current is None or not current.leases.free:
+            return ready
+        holders = current.leases.holders()
+        return [e for e in ready if e in holders]
+
+    # --- the pipelined generation cycle (es_optimizer.run.pipeline) -----------------------
+
+    def evolve(self) -> None:
+        """Every generation of the run: while g+1 is evaluated, g's post-evaluation runs on
+        the evaluators and g's statistics, best policy and checkpoint follow its return."""
+        self.pipeline = Pipeline(self.evolution)
+        self.posts: deque[SpreadEvaluation | None] = deque()  # one per generation in flight
+        while True:
+            decision = self.pipeline.may_plan_next()
+            if decision is None:
+                self.keep_going()
+                continue
+            if not decision:
+                break
+            current = self.start_generation()
+            self.pipeline.started(current.plan, current.started)
+            while self.evaluating(current):
+                self.keep_going(current)
+            self.current = None
+            concluded = self.pipeline.conclude(current.plan, current.results)
+            self.posts.append(self.post_evaluation(concluded))
+        while self.posts:
+            self.keep_going()
+
+    def post_evaluation(self, concluded: Concluded) -> SpreadEvaluation | None:
+        if self.config.post_eval_episodes <= 0:
+            return None
+        plan = concluded.plan
+        conditions = post_eval_conditions(self.config, plan.generation, plan.normaliser)
+        return self.spread(conditions, concluded.champion.genome)
+
+    def keep_going(self, current: GenerationInProgress | None = None) -> None:
+        """One turn of the node: callbacks, lease expiry, post-evaluation chunks, and the
+        generations whose post-evaluation is complete."""
+        self.spin_for(0.05)
+        now = time.monotonic()
+        if current is not None:
+            current.tick(now, self.evaluators.dead(now))
+        self.progress.waiting(bool(self.alive()), now)
+        busy: set[str] = set()
+        for evaluation in self.posts:
+            if evaluation is not None:
+                busy |= evaluation.schedule.busy
+        for evaluation in self.posts:
+            if evaluation is not None:
+                takers = self.post_eval_takers(busy)
+                evaluation.poll(takers)
+                busy |= evaluation.schedule.busy
+        while self.posts and (self.posts[0] is None or self.posts[0].complete):
+            evaluation = self.posts.popleft()
+            self.finish_generation(None if evaluation is None else evaluation.result())
+
+    def finish_generation(self, post: EpisodeResults | None) -> None:
+        """Publish the oldest generation in flight: best policy, statistics, checkpoint."""
+        concluded = self.pipeline.oldest
+        finished = self.pipeline.finish(post, now=time.monotonic(),
+                                        evaluators_alive=len(self.alive()), stamp=time.time())
+        plan, results, row = concluded.plan, concluded.results, finished.row
+        if finished.improved:  # before the stats: the recorder closes a bag piece on the stats
             self.publish(names.BEST, convert.policy_msg(self.evolution.best, time.time()))
             self.run_dir.save_best(self.evolution.best, self.task)
         lam = plan.batch.num_candidates
@@ -278,9 +326,9 @@ class OptimizerNode(Node):
             post.mean_behaviour if post is not None else np.zeros(len(self.task.behaviour_names))))
         if self.recorder is not None:
             self.recorder.generation_done(plan.generation)
-        self.run_dir.checkpoint(self.evolution)
-        self.get_logger().debug(f"generation {plan.generation}: champion {champion.source}, "
-                                f"{row.generation_wall_s:.3f} s")
+        self.run_dir.checkpoint_state(finished.state)
+        self.get_logger().debug(f"generation {plan.generation}: champion "
+                                f"{concluded.champion.source}, {row.generation_wall_s:.3f} s")
         self.progress.generation(row, time.monotonic())
 
     def final_test(self, best: BestPolicy) -> None:
@@ -305,8 +353,7 @@ class OptimizerNode(Node):
             if resent:
                 self.get_logger().info(f"re-sent {resent} checkpointed generations that the "
                                        f"recorder had not confirmed on disk")
-        while not self.evolution.done:
-            self.step()
+        self.evolve()
         self.finished = True  # evaluators get no more leases, but still answer ~/evaluate
         self.progress.finished(self.evolution, self.run_dir.path, time.monotonic())
         best = self.evolution.best
@@ -317,6 +364,42 @@ class OptimizerNode(Node):
         end = time.monotonic() + 1.0  # let evaluators learn that the run is over
         while time.monotonic() < end:
             self.spin_for(0.05)
+
+
+class SpreadEvaluation:
+    """One genome's episodes split over evaluators' ~/evaluate services, moved on by
+    :meth:`poll` from the node's loop (several may be out at once)."""
+
+    def __init__(self, node: OptimizerNode, conditions: EvalConditions, genome: Any) -> None:
+        self.node, self.genome = node, genome
+        self.schedule = PostEvalSchedule(conditions, len(node.alive()),
+                                         node.config.lease_timeout_s)
+        self.futures: dict[int, tuple[Any, int]] = {}  # chunk -> (future, nonce)
+
+    @property
+    def complete(self) -> bool:
+        return self.schedule.complete
+
+    def result(self) -> EpisodeResults:
+        return self.schedule.result()
+
+    def poll(self, takers: list[str]) -> None:
+        """Send waiting chunks to ``takers``, file the answers that came, re-send the lost."""
+        node, schedule, config = self.node, self.schedule, self.node.config
+        for chunk, name in schedule.assign(takers, time.monotonic()):
+            request = convert.evaluate_request(config.task, config.task_options, config.policy,
+                                               self.genome, schedule.chunk_conditions(chunk))
+            request.nonce = new_nonce()
+            self.futures[chunk] = (node._client(name).call_async(node.signer.sign(request)),
+                                   request.nonce)
+        for chunk, (name, _) in list(schedule.running.items()):
+            if self.futures[chunk][0].done():
+                future, nonce = self.futures.pop(chunk)
+                node.take_evaluation(schedule, chunk, name, future.result(), nonce)
+        for chunk, name in schedule.lost(time.monotonic(), node.alive()):
+            node._client(name).remove_pending_request(self.futures.pop(chunk)[0])
+            node.get_logger().warning(f"{name} did not answer an evaluation request; "
+                                      f"re-sending its episodes")
 
 
 def node_class() -> type[OptimizerNode]:

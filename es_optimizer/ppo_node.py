@@ -79,6 +79,11 @@ class PPONode(OptimizerNode):
             self.spin_for(0.05)
         return future.result()
 
+    def evolve(self) -> None:
+        """One update after another (PPO has no post-evaluation to overlap)."""
+        while not self.evolution.done:
+            self.step()
+
     def step(self) -> None:
         """One PPO update: announce, train, post-evaluate, publish, checkpoint."""
         t0 = time.monotonic()

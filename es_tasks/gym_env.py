@@ -332,6 +332,13 @@ class TaskEnv(gymnasium.Env):
         truncated = not terminated and self.steps >= self.max_steps
         return obs, reward, terminated, truncated, info
 
+    @property
+    def stepper(self) -> _Stepper:
+        """The family's driver and the simulator state it steps (the MuJoCo episodes, the
+        PyBullet task's world, the double pole's ``state``, the swarm's arena arrays), for
+        code that reads the episode without stepping it (``es_tasks.render``)."""
+        return self._stepper
+
     def batch_noise(self, noise_key: int, std: float, episode_seed: int | None = None) -> Noise:
         """``noise(t)``: the action noise (std ``std``) the batch evaluation adds at step t of
         the episode ``episode_seed`` (default: the current one) of the candidate whose noise
@@ -351,10 +358,19 @@ def make_env(task: str, max_steps: int | None = None, **task_options: Any) -> Ta
     return TaskEnv(task, max_steps=max_steps, **task_options)
 
 
+#: The families simulated step by step (the ``load`` family only sleeps: no env).
+SIMULATED_FAMILIES = ("pybullet", "mujoco", "cartpole", "swarm")
+
+
+def simulated_tasks() -> list[str]:
+    """The registered tasks that have a step-by-step env."""
+    return [name for name in es_tasks.names() if es_tasks.family_of(name) in SIMULATED_FAMILIES]
+
+
 def register_envs() -> list[str]:
-    """Register every task with Gymnasium as :func:`gym_id` (idempotent); the ids."""
+    """Register every simulated task with Gymnasium as :func:`gym_id` (idempotent); the ids."""
     ids = []
-    for name in es_tasks.names():
+    for name in simulated_tasks():
         env_id = gym_id(name)
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="es_tasks.gym_env:make_env",

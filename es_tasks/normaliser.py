@@ -23,6 +23,7 @@ import numpy as np
 
 from es_tasks._jit import jit
 from es_tasks.base import Normaliser, episode_stream
+from es_tasks.streams import first_uniforms
 
 INITIAL_SUM = 0.0
 INITIAL_SUMSQ = 0.01
@@ -133,6 +134,8 @@ def stats_episodes(
     e = rows.shape[1]
     if obs_sample_probability <= 0.0 and not keep_streams:
         return np.zeros((k, e), dtype=bool), None
+    if not keep_streams:  # the same first draws, without building k × e Generators
+        return first_uniforms(noise_keys, rows) < obs_sample_probability, None
     streams = [[episode_stream(key, seed) for seed in row] for key, row in zip(noise_keys, rows,
                                                                                strict=True)]
     chosen = np.array(

@@ -14,6 +14,8 @@ float32[] genome                  # [n] the flat parameter vector
 bool normalise                    # whether observations are normalised before the network
 float64[] obs_mean                # [obs_dim] normaliser mean
 float64[] obs_std                 # [obs_dim] normaliser std
+float64[] action_low              # [act_dim] bounds of bin outputs (empty: the actions are unbounded)
+float64[] action_high             # [act_dim]
 float64 fitness                   # post-evaluated reward (mean over the post-evaluation episodes)
 string[] behaviour_names          # [b]
 float64[] behaviour               # [b] post-evaluation behaviour measures, mean over episodes

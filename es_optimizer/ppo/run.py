@@ -122,7 +122,8 @@ class PPORun:
             policy_spec=c.policy, obs_dim=task.obs_dim, act_dim=task.act_dim,
             genome=update.genome.copy(), normaliser=update.normaliser, fitness=post.fitness,
             behaviour_names=tuple(task.behaviour_names),
-            behaviour=np.asarray(post.mean_behaviour, dtype=np.float64))
+            behaviour=np.asarray(post.mean_behaviour, dtype=np.float64),
+            action_low=task.action_low, action_high=task.action_high)
         return True
 
     def stats_row(self, update: Any, post: EpisodeResults | None, *, wall_s: float,

@@ -20,7 +20,7 @@ from es_optimizer.run.generation import Submission
 from es_optimizer.run.post_eval import EpisodeResults
 from es_optimizer.run.records import MESSAGE_FIELDS, BestPolicy, StatsRow
 from es_optimizer.run.records import FinalTest as FinalTestRecord
-from es_optimizer.run.work import GenerationWork
+from es_optimizer.run.work import GenerationWork, canonical_yaml
 from es_tasks.base import BatchResult, EvalConditions, Normaliser
 
 _TYPECODES = {np.float64: "d", np.float32: "f", np.int64: "q", np.uint64: "Q", np.uint32: "I"}
@@ -39,7 +39,7 @@ def unpacked(values: Any, dtype: type) -> np.ndarray:
 
 
 def to_yaml(mapping: dict[str, Any]) -> str:
-    return yaml.safe_dump(mapping, sort_keys=True, default_flow_style=True).strip()
+    return canonical_yaml(mapping, flow=True)
 
 
 def from_yaml(text: str) -> dict[str, Any]:
@@ -228,7 +228,29 @@ def policy_msg(best: BestPolicy, now_s: float) -> Policy:
     if best.normaliser is not None:
         msg.obs_mean = packed(best.normaliser.mean, np.float64)
         msg.obs_std = packed(best.normaliser.std, np.float64)
+    if best.action_low is not None and best.action_high is not None:
+        msg.action_low = packed(best.action_low, np.float64)
+        msg.action_high = packed(best.action_high, np.float64)
     return msg
+
+
+def policy_from_msg(msg: Policy) -> BestPolicy:
+    """The inverse of :func:`policy_msg`: a received (rclpy) Policy as the typed record, its
+    arrays copied from the message's buffers (a Humanoid genome is 166,673 floats)."""
+    normaliser = (Normaliser(unpacked(msg.obs_mean, np.float64),
+                             unpacked(msg.obs_std, np.float64))
+                  if msg.normalise else None)
+    low, high = unpacked(msg.action_low, np.float64), unpacked(msg.action_high, np.float64)
+    return BestPolicy(
+        run_id=msg.run_id, generation=int(msg.generation), task=msg.task,
+        task_options=from_yaml(msg.task_options_yaml),
+        policy_spec=from_yaml(msg.policy_spec_yaml), obs_dim=int(msg.obs_dim),
+        act_dim=int(msg.act_dim), genome=unpacked(msg.genome, np.float32),
+        normaliser=normaliser, fitness=float(msg.fitness),
+        behaviour_names=tuple(msg.behaviour_names),
+        behaviour=unpacked(msg.behaviour, np.float64),
+        action_low=low if low.size else None, action_high=high if high.size else None,
+        stamp=msg.stamp.sec + msg.stamp.nanosec * 1e-9)
 
 
 def stats_msg(row: StatsRow, fitness: np.ndarray, behaviour: np.ndarray,

@@ -37,7 +37,8 @@ class RecorderLink:
         self.heard = False
         self._first: int | None = None  # the first generation this process publishes
         self._deadline: float | None = None
-        self._sent: list[tuple[str, bytes]] = []
+        self._sent: dict[int, list[tuple[str, bytes]]] = {}  # generation -> its messages
+        self._latest: tuple[str, bytes] | None = None  # the newest Generation published
         node.create_subscription(RecorderAck, names.recorded_topic(run_id), self._on_ack,
                                  LATCHED)
 
@@ -61,8 +62,8 @@ class RecorderLink:
         for g in pending:
             for topic, data in self.outbox.get(g):
                 self._publish(topic, data)
-        if pending and self._sent:
-            self._publish(*self._sent[0])
+        if pending and self._latest is not None:
+            self._publish(*self._latest)
         return len(pending)
 
     def _publish(self, topic: str, data: bytes) -> None:
@@ -84,12 +85,15 @@ class RecorderLink:
     # --- the generation cycle ------------------------------------------------------------
 
     def published(self, topic: str, msg: Any) -> None:
-        """Note a message of the generation in progress (kept once the generation is done)."""
+        """Note a message of a generation in progress (kept once the generation is done).
+        Keyed by the message's generation: generation g+1 is out before g's statistics
+        (es_optimizer.run.pipeline)."""
+        generation, data = int(msg.generation), serialize_message(msg)
         if topic == names.GENERATION:
-            self._sent = []
+            self._latest = (topic, data)
             if self._first is None:
-                self._first = int(msg.generation)
-        self._sent.append((topic, serialize_message(msg)))
+                self._first = generation
+        self._sent.setdefault(generation, []).append((topic, data))
 
     def holds_first_generation(self, generation: int) -> bool:
         """Whether ``generation``, the first this process publishes, must stay open: the next
@@ -106,9 +110,9 @@ class RecorderLink:
     def generation_done(self, generation: int) -> None:
         """Keep the generation's messages until the recorder confirms them (call this before
         the checkpoint, so that every checkpointed generation can be re-sent)."""
+        sent = self._sent.pop(generation, [])
         if generation > self.completed:
-            self.outbox.put(generation, self._sent)
-        self._sent = []
+            self.outbox.put(generation, sent)
 
     # --- start and end -------------------------------------------------------------------
 

@@ -205,30 +205,40 @@ class Evolution:
             task_options=config.task_options, policy_spec=config.policy, obs_dim=task.obs_dim,
             act_dim=task.act_dim, genome=champion.genome.copy(), normaliser=plan.normaliser,
             fitness=fitness, behaviour_names=tuple(task.behaviour_names),
-            behaviour=np.asarray(post.mean_behaviour, dtype=np.float64))
+            behaviour=np.asarray(post.mean_behaviour, dtype=np.float64),
+            action_low=task.action_low, action_high=task.action_high)
         return True
 
     def stats_row(self, plan: GenerationPlan, results: GenerationResults, champion: Champion,
                   post: EpisodeResults | None, *, wall_s: float, evaluators_alive: int,
-                  stamp: float) -> StatsRow:
-        """The statistics of the generation ``plan`` just concluded (after its post-evaluation)."""
+                  stamp: float, steps_used: int | None = None,
+                  best_fitness_ever: float | None = None,
+                  sigma_mean: float | None = None) -> StatsRow:
+        """The statistics of the generation ``plan`` just concluded (after its post-evaluation).
+
+        The last three default to the run's state now; a pipelined node (es_optimizer.run.
+        pipeline), which has moved on to the next generation, passes them as they were."""
         lam = plan.batch.num_candidates
+        steps_used = self.steps_used if steps_used is None else steps_used
+        if best_fitness_ever is None:
+            best_fitness_ever = float(self.algorithm.best_fitness)
+        sigma_mean = float(self.algorithm.sigma_mean) if sigma_mean is None else sigma_mean
         post_steps = post.total_steps if post is not None else 0
         gen_steps = int(results.episode_steps.sum()) + post_steps
         return StatsRow(
             stamp=stamp, run_id=self.config.run_id, generation=plan.generation,
             algorithm=self.config.algorithm, task=self.config.task,
-            steps_used=self.steps_used, step_budget=self.config.total_steps,
+            steps_used=steps_used, step_budget=self.config.total_steps,
             fitness_best=float(results.fitness[:lam].max()),
             fitness_mean=float(results.fitness[:lam].mean()),
-            fitness_best_ever=float(self.algorithm.best_fitness),
+            fitness_best_ever=best_fitness_ever,
             centre_fitness=float(results.fitness[lam]) if self.config.evaluate_centre
             else math.nan,
             post_eval_fitness=post.fitness if post is not None else math.nan,
             post_eval_best=self.best.fitness if self.best else math.nan,
             centre_abs_weight_mean=float(np.abs(plan.batch.centre).mean()),
             best_abs_weight_mean=champion.best_candidate_abs_mean,
-            sigma_mean=float(self.algorithm.sigma_mean),
+            sigma_mean=sigma_mean,
             evaluators_alive=int(evaluators_alive),
             generation_wall_s=wall_s,
             eval_seconds=results.eval_seconds + (post.seconds if post is not None else 0.0),

@@ -77,6 +77,10 @@ class LeaseBook:
             if lease_id and lease_id not in self.granted:
                 return lease_id
 
+    def holders(self) -> set[str]:
+        """The evaluators holding an open lease (busy with this generation)."""
+        return {lease.evaluator_id for lease in self.leases.values()}
+
     def complete(self, lease_id: int, candidate_ids: list[int]) -> list[int]:
         """Mark results in; return the ids that were still pending (the others are duplicates)."""
         self.leases.pop(lease_id, None)

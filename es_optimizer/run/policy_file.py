@@ -45,9 +45,12 @@ def save_policy(run_dir: Path, meta: dict[str, Any], genome: np.ndarray,
     os.replace(tmp, run_dir / YAML_NAME)
 
 
-def save_best_policy(run_dir: Path, best: BestPolicy, action_low: np.ndarray | None,
-                     action_high: np.ndarray | None) -> None:
-    """Write the run's best policy record (see :func:`save_policy`)."""
+def save_best_policy(run_dir: Path, best: BestPolicy, action_low: np.ndarray | None = None,
+                     action_high: np.ndarray | None = None) -> None:
+    """Write the run's best policy record (see :func:`save_policy`); the action bounds are
+    the record's own unless given (records of old checkpoints have none)."""
+    if action_low is None or action_high is None:
+        action_low, action_high = best.action_low, best.action_high
     meta = {
         "run_id": best.run_id, "generation": best.generation, "task": best.task,
         "task_options": best.task_options, "policy": best.policy_spec,
@@ -73,7 +76,8 @@ def save_final_test(run_dir: Path, test: FinalTest) -> Path:
 
 
 def load_policy(run_dir: Path) -> dict[str, Any]:
-    """The saved policy: its metadata with ``genome`` (and ``obs_mean``/``obs_std``) arrays."""
+    """The saved policy: its metadata with ``genome`` (and ``obs_mean``/``obs_std``,
+    ``action_low``/``action_high`` where saved) arrays."""
     meta = yaml.safe_load((Path(run_dir) / YAML_NAME).read_text())
     with np.load(Path(run_dir) / meta["arrays"]) as arrays:
         meta.update({name: arrays[name] for name in arrays.files})
@@ -93,4 +97,9 @@ def load_best_policy(run_dir: Path) -> BestPolicy:
         obs_dim=int(meta["obs_dim"]), act_dim=int(meta["act_dim"]),
         genome=np.asarray(meta["genome"], np.float32), normaliser=normaliser,
         fitness=float(meta["fitness"]), behaviour_names=tuple(behaviour),
-        behaviour=np.array(list(behaviour.values()), dtype=np.float64))
+        behaviour=np.array(list(behaviour.values()), dtype=np.float64),
+        action_low=_optional(meta, "action_low"), action_high=_optional(meta, "action_high"))
+
+
+def _optional(meta: dict[str, Any], name: str) -> np.ndarray | None:
+    return np.asarray(meta[name], np.float64) if name in meta else None

@@ -81,6 +81,10 @@ class BestPolicy:
     fitness: float  # its post-evaluated reward
     behaviour_names: tuple[str, ...]
     behaviour: np.ndarray  # [b] mean over the post-evaluation's episodes
+    #: [act_dim] action bounds of the task (what bin outputs span); None where it has none.
+    #: Defaults keep checkpoints written before the fields existed loadable.
+    action_low: np.ndarray | None = None
+    action_high: np.ndarray | None = None
     stamp: float = field(default=math.nan, compare=False)
 
     @property
@@ -104,6 +108,8 @@ class BestPolicy:
         normaliser = (Normaliser(np.array(msg.obs_mean, dtype=np.float64),
                                  np.array(msg.obs_std, dtype=np.float64))
                       if msg.normalise else None)
+        # bags recorded before the message had bounds lack the fields: read them as none
+        low, high = (getattr(msg, name, ()) for name in ("action_low", "action_high"))
         return cls(
             run_id=msg.run_id, generation=int(msg.generation), task=msg.task,
             task_options=_mapping(msg.task_options_yaml),
@@ -112,6 +118,8 @@ class BestPolicy:
             normaliser=normaliser, fitness=float(msg.fitness),
             behaviour_names=tuple(msg.behaviour_names),
             behaviour=np.array(msg.behaviour, dtype=np.float64),
+            action_low=np.array(low, dtype=np.float64) if len(low) else None,
+            action_high=np.array(high, dtype=np.float64) if len(high) else None,
             stamp=msg.stamp.sec + msg.stamp.nanosec * 1e-9)
 
 

@@ -83,7 +83,11 @@ class RunDirectory:
         return evolution
 
     def checkpoint(self, evolution: Evolution) -> None:
-        checkpoint.save(self.checkpoint_path, evolution.state_dict())
+        self.checkpoint_state(evolution.state_dict())
+
+    def checkpoint_state(self, state: dict[str, Any]) -> None:
+        """Write a state taken earlier (a pipelined generation's, es_optimizer.run.pipeline)."""
+        checkpoint.save(self.checkpoint_path, state)
 
     def save_best(self, best: BestPolicy, task: Task) -> None:
         save_best_policy(self.path, best, task.action_low, task.action_high)

@@ -52,6 +52,7 @@ from es_tasks.inputs import batch_inputs
 from es_tasks.normaliser import ObsSums, normaliser_arrays, stats_episodes
 from es_tasks.options import checked
 from es_tasks.policies import recurrent_weights
+from es_tasks.streams import seeded_uniforms
 
 TRACK_EDGE = 2.4
 X_RANGE, XDOT_RANGE, THETA2_RANGE, THETADOT_RANGE = 1.944, 1.215, 0.10472, 0.135088
@@ -122,9 +123,7 @@ class LongDoublePole(Task):
             [X_RANGE, XDOT_RANGE, self.variant.theta1_range, THETADOT_RANGE, THETA2_RANGE,
              THETADOT_RANGE]
         )
-        return np.array(
-            [np.random.default_rng(int(s)).uniform(-ranges, ranges) for s in episode_seeds]
-        ).reshape(len(episode_seeds), 6)
+        return seeded_uniforms(episode_seeds, -ranges, ranges)  # default_rng(s).uniform
 
     def evaluate(
         self, genomes: np.ndarray, policy_spec: dict[str, Any], conditions: EvalConditions

@@ -36,15 +36,18 @@ def test_best_policy_round_trips_through_the_message():
                       task_options={"variant": "eme"}, policy_spec={"type": "recurrent"},
                       obs_dim=3, act_dim=1, genome=np.arange(5, dtype=np.float32),
                       normaliser=Normaliser(np.zeros(3), np.ones(3)), fitness=0.5,
-                      behaviour_names=("x",), behaviour=np.array([2.0]))
+                      behaviour_names=("x",), behaviour=np.array([2.0]),
+                      action_low=np.array([-2.0]), action_high=np.array([3.0]))
     msg = convert.policy_msg(best, now_s=10.0)
     covered = {"run_id", "generation", "task", "task_options_yaml", "policy_spec_yaml",
                "obs_dim", "act_dim", "genome", "normalise", "obs_mean", "obs_std", "fitness",
-               "behaviour_names", "behaviour", "stamp"}
+               "behaviour_names", "behaviour", "stamp", "action_low", "action_high"}
     assert covered | AUTHENTICATION == set(Policy.get_fields_and_field_types())
     back = BestPolicy.from_message(msg)
     assert (back.run_id, back.generation, back.task_options, back.policy_spec, back.fitness) == (
         "r", 3, {"variant": "eme"}, {"type": "recurrent"}, 0.5)
     np.testing.assert_array_equal(back.genome, best.genome)
     np.testing.assert_array_equal(back.normaliser.std, best.normaliser.std)
+    np.testing.assert_array_equal(back.action_low, [-2.0])
+    np.testing.assert_array_equal(back.action_high, [3.0])
     assert back.stamp == 10.0

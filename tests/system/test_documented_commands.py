@@ -57,6 +57,8 @@ NOT_RUN = {
     "ros2 run es_evaluators pybullet_evaluator": "ros2cli is not on PyPI; launcher checked",
     "ros2 run es_optimizer recorder": "ros2cli is not on PyPI; launcher checked",
     "ros2 run es_evaluators controller": "ros2cli is not on PyPI; launcher checked",
+    "ros2 run es_evaluators sim_bridge --ros-args -p task:=pybullet/Hopper":
+        "ros2cli is not on PyPI; launcher checked (tests/ros/test_sim_bridge.py runs the node)",
     ".venv/lib/es_optimizer/optimizer": "the optimizer without a params file (it refuses: "
         "'task' is required); checked to exist and to be executable",
     "colcon build --packages-select es_interfaces": "needs colcon; tests/ros/test_colcon_build.py "
@@ -239,6 +241,8 @@ def _kind(command: str) -> str:
         return "by_hand"
     if words[0] in (".venv/bin/es-inspect", "es-test"):
         return "inspect"
+    if words[0] == ".venv/bin/es-replay":
+        return "replay"
     if words[:3] == [".venv/bin/python", "-m", "es_evaluators.controller_node"]:
         return "controller"
     if "fast-discovery-server" in command:
@@ -297,7 +301,7 @@ def test_the_readme_commands_run_as_written(sandbox):
     """README's blocks: every es-evolve command, the inline overrides (before: an RCLError
     "Couldn't parse parameter override rule" for task_options:='{reward: rl}' and
     algorithm_options:='{weight_decay: 0.0}'), resume, es-test, es-inspect, the nodes by
-    hand, the controller and the discovery server."""
+    hand, es-replay, the controller and the discovery server."""
     commands = _commands()
     evolve = [c for c in commands if _kind(c) == "evolve"]
     first = tiny(evolve[0])
@@ -324,6 +328,11 @@ def test_the_readme_commands_run_as_written(sandbox):
         run(command, sandbox)
     assert "generation" in (sandbox / "gens.csv").read_text().splitlines()[0]
     assert (sandbox / "curve.png").read_bytes()[:4] == b"\x89PNG"
+
+    for command in [c for c in commands if _kind(c) == "replay"]:
+        run(command.replace("<run_id>", run_id), sandbox)
+    assert (sandbox / "runs" / run_id / "replay.mp4").stat().st_size > 1000
+    assert (sandbox / "best.gif").read_bytes()[:3] == b"GIF"
 
     by_hand = [c for c in commands if _kind(c) == "by_hand"]
     assert by_hand[0] == "source .venv/bin/activate" and "--params-file" in by_hand[-1]

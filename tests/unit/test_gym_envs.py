@@ -21,14 +21,14 @@ from gymnasium.utils.env_checker import check_env
 
 import es_tasks
 from es_tasks import EvalConditions, Normaliser
-from es_tasks.gym_env import IDS, TaskEnv, gym_id, make_env
+from es_tasks.gym_env import IDS, TaskEnv, gym_id, make_env, simulated_tasks
 from es_tasks.normaliser import normalise
 from es_tasks.policies import make_policy, num_params
 
 FEEDFORWARD = {"type": "feedforward", "hidden": [16], "output": "linear"}
 RECURRENT = {"type": "recurrent", "hidden": 10, "output": "tanh"}
 
-CHECKED = [(name, {}) for name in es_tasks.names()] + [
+CHECKED = [(name, {}) for name in simulated_tasks()] + [
     ("pybullet/Hopper", {"reward": "rl"}),
     ("pybullet/HalfCheetah", {"reward": "es", "es_termination": True}),
     ("pybullet/Humanoid", {"reward": "es", "es_variant": "feet_cost"}),
@@ -57,7 +57,8 @@ def test_env_checker_passes(task: str, options: dict) -> None:
 
 
 def test_every_task_is_registered_with_gymnasium() -> None:
-    assert sorted(IDS) == sorted(gym_id(name) for name in es_tasks.names())
+    assert sorted(IDS) == sorted(gym_id(name) for name in simulated_tasks())
+    assert set(simulated_tasks()) >= set(es_tasks.names()) - {"load/Humanoid", "load/DoublePole"}
     env = gymnasium.make("es_tasks/pybullet-Hopper", reward="rl", max_steps=3)
     try:
         assert isinstance(env.unwrapped, TaskEnv)

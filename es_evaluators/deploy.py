@@ -1,0 +1,228 @@
+"""The evolved controller without ROS: where its policy comes from, how an observation becomes
+a command, and what happens when observations stop.
+
+The controller node (:mod:`es_evaluators.controller_node`) is a thin shell around these:
+
+- :func:`load_policy_source`: a run directory, its ``best_policy.yaml``, or a bag alone
+  (its last ``/es/best``): the Policy message carries all a controller needs, the action
+  bounds of bin outputs included, so a robot needs nothing but the bag;
+- :class:`Controller`: normaliser (clip ±5), network and recurrent state, exactly as during
+  evolution but without action noise; refuses observations of the wrong size or with
+  non-finite values (:class:`ObservationError`), so a bad message never reaches the motors;
+- :class:`JointStateMap`: the observation rebuilt from a ``sensor_msgs/JointState``'s named
+  positions, velocities and efforts, in a configured joint order (a robot's joint state
+  publisher orders its joints as it likes);
+- :class:`Watchdog`: notices when observations stop, so that the node sends the safe command
+  once instead of leaving the motors on the last command.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from es_optimizer.run.policy_file import YAML_NAME, load_best_policy
+from es_optimizer.run.records import BestPolicy
+from es_tasks.normaliser import normalise
+from es_tasks.policies import make_policy, num_params
+
+
+class DeployError(ValueError):
+    """A policy or setting the controller cannot run (the message is one line)."""
+
+
+class ObservationError(ValueError):
+    """An observation the controller refuses (the message says why)."""
+
+
+def load_policy_source(source: str | Path) -> tuple[BestPolicy, str]:
+    """The policy at ``source`` and a word for where it came from.
+
+    ``source`` is a run directory (its ``best_policy.yaml`` if present, else its ``bag/``), a
+    ``best_policy.yaml`` file, a bag directory or one bag storage file (``.mcap``/``.db3``).
+    """
+    from es_optimizer.bag.best_policy import best_policy_from_bag
+    from es_optimizer.bag.reader import BagError
+
+    path = Path(source)
+    if not str(source):
+        raise DeployError("no policy given: a run directory, its best_policy.yaml, or a bag")
+    if not path.exists():
+        raise DeployError(f"policy {source}: no such file or directory")
+    try:
+        if path.is_file() and path.suffix in (".yaml", ".yml"):
+            if path.name != YAML_NAME:
+                raise DeployError(f"policy {source}: expected a file named {YAML_NAME} (with "
+                                  f"its arrays beside it), a run directory or a bag")
+            return load_best_policy(path.parent), f"file {path}"
+        if path.is_dir() and (path / YAML_NAME).is_file():
+            return load_best_policy(path), f"run directory {path}"
+        return best_policy_from_bag(path), f"bag {path}"
+    except BagError as err:
+        raise DeployError(f"policy {source}: {err}") from err
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as err:
+        if isinstance(err, DeployError):
+            raise
+        raise DeployError(f"policy {source}: unreadable ({type(err).__name__}: {err})") from err
+
+
+class Controller:
+    """The policy of ``best`` as a stateful observation → command function (no ROS)."""
+
+    def __init__(self, best: BestPolicy) -> None:
+        self.best = best
+        self.obs_dim, self.act_dim = int(best.obs_dim), int(best.act_dim)
+        try:
+            expected = num_params(best.policy_spec, self.obs_dim, self.act_dim)
+        except (KeyError, TypeError, ValueError) as err:
+            raise DeployError(f"policy spec {best.policy_spec}: {err}") from err
+        if best.genome.size != expected:
+            raise DeployError(f"genome has {best.genome.size} values, the policy spec "
+                              f"{best.policy_spec} needs {expected}")
+        normaliser = best.normaliser
+        if normaliser is not None and not (normaliser.mean.shape == normaliser.std.shape
+                                           == (self.obs_dim,)):
+            raise DeployError(f"normaliser has {normaliser.mean.size} means and "
+                              f"{normaliser.std.size} stds for {self.obs_dim} observations")
+        self.normaliser = normaliser
+        bins = best.policy_spec.get("output") == "bins"
+        if bins and (best.action_low is None or best.action_high is None):
+            raise DeployError("the policy has bin outputs but no action bounds (a policy "
+                              "saved before the bounds were recorded: re-export it)")
+        self.policy = make_policy(best.policy_spec, self.obs_dim, self.act_dim,
+                                  best.genome[None, :], best.action_low, best.action_high)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: the recurrent state back to zeros."""
+        self.policy.reset(())
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """The command [act_dim] for ``observation`` [obs_dim] (advances recurrent state)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.shape != (self.obs_dim,):
+            raise ObservationError(f"observation has {obs.size} values, the policy expects "
+                                   f"{self.obs_dim}")
+        if not np.isfinite(obs).all():
+            raise ObservationError(f"observation has non-finite values at indices "
+                                   f"{np.flatnonzero(~np.isfinite(obs)).tolist()[:5]}")
+        return self.policy.act(normalise(obs, self.normaliser)[None, :])[0]
+
+
+def joint_list(text: str) -> tuple[str, ...]:
+    """Joint names from a comma-separated parameter (blanks ignored)."""
+    return tuple(name.strip() for name in text.split(",") if name.strip())
+
+
+@dataclass(frozen=True)
+class JointStateMap:
+    """The observation as JointState values: the positions of ``position`` joints, then the
+    velocities of ``velocity`` joints, then the efforts of ``effort`` joints, each list in
+    its own order (a name may be in several lists)."""
+
+    position: tuple[str, ...] = ()
+    velocity: tuple[str, ...] = ()
+    effort: tuple[str, ...] = ()
+
+    @property
+    def size(self) -> int:
+        return len(self.position) + len(self.velocity) + len(self.effort)
+
+    def observation(self, names: Sequence[str], position: Sequence[float],
+                    velocity: Sequence[float], effort: Sequence[float]) -> np.ndarray:
+        """The observation from one JointState's fields; :class:`ObservationError` when a
+        joint is missing or a field has fewer values than names."""
+        index = {name: i for i, name in enumerate(names)}
+        parts = []
+        for field, wanted, values in (("position", self.position, position),
+                                      ("velocity", self.velocity, velocity),
+                                      ("effort", self.effort, effort)):
+            if not wanted:
+                continue
+            if len(values) != len(names):
+                raise ObservationError(f"JointState has {len(values)} {field} values for "
+                                       f"{len(names)} joint names")
+            missing = [name for name in wanted if name not in index]
+            if missing:
+                raise ObservationError(f"JointState lacks joint(s) {', '.join(missing)} "
+                                       f"(it has {', '.join(names)})")
+            data = np.asarray(values, dtype=np.float64)
+            parts.append(data[[index[name] for name in wanted]])
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def default_joint_map(best: BestPolicy) -> JointStateMap | None:
+    """The joints whose JointState makes the observation of ``best``'s task exactly (MuJoCo
+    Swimmer and HalfCheetah, :func:`es_tasks.robot_io.observation_joints`); None otherwise."""
+    import es_tasks
+    from es_tasks.robot_io import observation_joints
+
+    if not best.task.startswith("mujoco/"):  # the others have none; spare a simulator start
+        return None
+    try:
+        task = es_tasks.make(best.task, **best.task_options)
+    except (KeyError, TypeError, ValueError):
+        return None
+    joints = observation_joints(task)
+    return None if joints is None else JointStateMap(position=joints[0], velocity=joints[1])
+
+
+def parse_command(text: str, act_dim: int) -> np.ndarray:
+    """The safe command: ``act_dim`` comma-separated numbers, or zeros for an empty text."""
+    if not text.strip():
+        return np.zeros(act_dim)
+    try:
+        values = np.array([float(v) for v in text.split(",")], dtype=np.float64)
+    except ValueError as err:
+        raise DeployError(f"safe_command {text!r}: expected {act_dim} comma-separated "
+                          f"numbers") from err
+    if values.size != act_dim or not np.isfinite(values).all():
+        raise DeployError(f"safe_command {text!r}: expected {act_dim} finite comma-separated "
+                          f"numbers, got {values.size}")
+    return values
+
+
+class Watchdog:
+    """Trips when no observation came for ``timeout_s`` seconds (0: never).
+
+    It is armed by the first observation after a start or a :meth:`disarm` (a controller
+    waiting for its first observation, or between episodes, is not a robot gone silent), and
+    trips once per silence: the node then sends the safe command once, which a robot's
+    forward command controller holds.
+    """
+
+    def __init__(self, timeout_s: float) -> None:
+        if not (timeout_s >= 0 and math.isfinite(timeout_s)):
+            raise DeployError(f"watchdog_s must be a finite number >= 0 (0: off), got "
+                              f"{timeout_s}")
+        self.timeout_s = float(timeout_s)
+        self.last_s: float | None = None
+        self.tripped = False
+        self.trips = 0
+
+    def observed(self, now_s: float) -> float | None:
+        """An observation arrived; the silence it ends (seconds) if the watchdog had tripped."""
+        silence = None
+        if self.tripped and self.last_s is not None:
+            silence = now_s - self.last_s
+        self.last_s, self.tripped = now_s, False
+        return silence
+
+    def disarm(self) -> None:
+        self.last_s, self.tripped = None, False
+
+    def poll(self, now_s: float) -> float | None:
+        """The silence so far (seconds) when the watchdog trips now, else None."""
+        if self.timeout_s <= 0 or self.tripped or self.last_s is None:
+            return None
+        silence = now_s - self.last_s
+        if silence < self.timeout_s:
+            return None
+        self.tripped = True
+        self.trips += 1
+        return silence

@@ -1,0 +1,133 @@
+"""Generations in flight: g's post-evaluation overlaps g+1's evaluation, with the same results.
+
+Generation g+1's candidates depend only on the algorithm told g's fitness, never on g's
+post-evaluation, which only judges g's champion against the run's best policy. So the optimizer
+node concludes g (tells the algorithm), plans and publishes g+1 at once, and lets g's
+post-evaluation run on the evaluators alongside g+1's leases (short generations, e.g. the
+double pole's ~15 ms, spent a quarter of their wall time waiting for the 500-episode
+post-evaluation and the statistics in between: issue 15). :class:`Pipeline` keeps everything
+bit-identical to the generation-at-a-time cycle of :mod:`es_optimizer.run.local`:
+
+- the checkpoint of g holds the state right after conclude(g) (taken before g+1 is planned,
+  whose ``ask`` moves the algorithm on), with g's steps and best policy filled in when g's
+  post-evaluation returns: resuming from it is resuming after g, exactly;
+- post-evaluations finish in generation order, so the best policy evolves as before;
+- a generation is planned only when the run surely goes on: its generation limit is known at
+  once, its step budget only after the post-evaluations in flight, so near the end of the
+  budget the node waits for them (at most ``depth`` are in flight);
+- the statistics of g read the algorithm as it was after tell(g), the budget after g's own
+  post-evaluation, and a wall time from g's start to g+1's (the periods add up to the run's
+  time; a generation's own span overlaps the next one's).
+
+Only the Generation message's ``steps_used`` differs: it is the budget spent when the
+generation was published, without the previous generation's post-evaluation, still running.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from es_optimizer.run.evolution import Champion, Evolution, GenerationPlan, GenerationResults
+from es_optimizer.run.post_eval import EpisodeResults
+from es_optimizer.run.records import StatsRow
+
+
+@dataclass
+class Concluded:
+    """A generation told to the algorithm whose post-evaluation is still out."""
+
+    plan: GenerationPlan
+    results: GenerationResults
+    champion: Champion
+    state: dict[str, Any]  # Evolution.state_dict() right after conclude (a copy)
+    training_steps: int  # budget its training episodes used
+    best_fitness_ever: float  # the algorithm after tell(g)
+    sigma_mean: float
+    started: float  # when the generation was published (monotonic seconds)
+
+    @property
+    def generation(self) -> int:
+        return self.plan.generation
+
+
+@dataclass(frozen=True)
+class Finished:
+    """What a generation leaves once its post-evaluation is in: publish and save these."""
+
+    improved: bool  # the run's best policy is now this generation's champion
+    row: StatsRow
+    state: dict[str, Any]  # its checkpoint
+
+
+class Pipeline:
+    """The generations of one run between conclude and their post-evaluation's return."""
+
+    def __init__(self, evolution: Evolution, depth: int = 2) -> None:
+        if depth < 1:
+            raise ValueError(f"pipeline depth must be at least 1, got {depth}")
+        self.evolution, self.depth = evolution, depth
+        self.in_flight: deque[Concluded] = deque()
+        self._starts: dict[int, float] = {}
+
+    def started(self, plan: GenerationPlan, now: float) -> None:
+        """Note that generation ``plan`` was published at ``now``."""
+        self._starts[plan.generation] = now
+
+    def may_plan_next(self) -> bool | None:
+        """True: plan the next generation now; False: the run is over (finish what is in
+        flight); None: not yet known, finish the oldest post-evaluation first."""
+        ev, config = self.evolution, self.evolution.config
+        if 0 < config.max_generations <= ev.generation:
+            return False
+        if not self.in_flight:
+            return not ev.done
+        if len(self.in_flight) >= self.depth:
+            return None
+        most = ev.budget_of(np.full(config.post_eval_episodes, config.max_steps))
+        if ev.steps_used + most * len(self.in_flight) < config.total_steps:
+            return True
+        return None
+
+    def conclude(self, plan: GenerationPlan, results: GenerationResults) -> Concluded:
+        """Tell the algorithm (Evolution.conclude) and keep what g's checkpoint needs."""
+        ev = self.evolution
+        before = ev.steps_used
+        champion = ev.conclude(plan, results)
+        concluded = Concluded(
+            plan=plan, results=results, champion=champion,
+            state=copy.deepcopy(ev.state_dict()), training_steps=ev.steps_used - before,
+            best_fitness_ever=float(ev.algorithm.best_fitness),
+            sigma_mean=float(ev.algorithm.sigma_mean),
+            started=self._starts.get(plan.generation, float("nan")))
+        self.in_flight.append(concluded)
+        return concluded
+
+    @property
+    def oldest(self) -> Concluded | None:
+        return self.in_flight[0] if self.in_flight else None
+
+    def finish(self, post: EpisodeResults | None, *, now: float, evaluators_alive: int,
+               stamp: float) -> Finished:
+        """The oldest generation in flight, judged by ``post`` (None: by its training score,
+        a run without post-evaluation): its best-policy verdict, statistics and checkpoint."""
+        if not self.in_flight:
+            raise RuntimeError("no generation is waiting for its post-evaluation")
+        done = self.in_flight.popleft()
+        ev = self.evolution
+        improved = ev.keep_best(done.plan, done.results, done.champion, post)
+        steps = ev.steps_used - sum(later.training_steps for later in self.in_flight)
+        state = {**done.state, "steps_used": steps,
+                 "best": None if ev.best is None else ev.best.state_dict()}
+        end = self._starts.get(done.generation + 1, now)  # g's period: to g+1's start
+        self._starts.pop(done.generation, None)
+        row = ev.stats_row(done.plan, done.results, done.champion, post,
+                           wall_s=end - done.started, evaluators_alive=evaluators_alive,
+                           stamp=stamp, steps_used=steps,
+                           best_fitness_ever=done.best_fitness_ever,
+                           sigma_mean=done.sigma_mean)
+        return Finished(improved, row, state)
