@@ -28,8 +28,10 @@ import numpy as np
 
 import es_tasks
 from es_tasks import EvalConditions
+from es_tasks.base import episode_stream
 from es_tasks.cartpole.reference_controller import SPEC, lqr_genome
 from es_tasks.policies import initial_genome, recurrent_weights
+from es_tasks.streams import first_uniforms, seeded_uniforms
 
 AUTHORS_FULL_RUN = 0.86e6
 AUTHORS_SIMULATOR_LOOP = 1.9e6
@@ -141,6 +143,41 @@ def main() -> None:
         print(f"  fused / numpy               {fused_rate / numpy_rate:6.2f}x")
         print(f"  fused / authors' C++ run    {fused_rate / AUTHORS_FULL_RUN:6.2f}x (0.86 M)")
         print(f"  fused / authors' C++ sim    {fused_rate / AUTHORS_SIMULATOR_LOOP:6.2f}x (1.9 M)")
+    streams_ratio(args.repeats)
+
+
+def streams_ratio(repeats: int) -> None:
+    """The per-episode draws of one generation (41 ids × 50 episodes: the observation-sampling
+    draw; 50 initial states), through numpy Generators as before and through es_tasks.streams,
+    which must give the same numbers."""
+    keys = np.arange(41, dtype=np.int64) * 7919 + 11
+    seeds = np.random.default_rng(1).integers(0, 2**63 - 1, E)
+    low = np.array([-2.4, -1.0, -0.2, -1.5, -0.1, -1.5])
+
+    def generators():
+        first = [[episode_stream(k, s).random() for s in seeds] for k in keys]
+        initial = [np.random.default_rng(int(s)).uniform(low, -low) for s in seeds]
+        return np.array(first), np.array(initial)
+
+    def fast():
+        return first_uniforms(keys, seeds), seeded_uniforms(seeds, low, -low)
+
+    fast()  # compile / load
+    times = {}
+    for name, fn in (("numpy Generators", generators), ("es_tasks.streams", fast)):
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.process_time()
+            out = fn()
+            best = min(best, time.process_time() - t0)
+        times[name] = (best, out)
+    same = all(np.array_equal(a, b) for a, b in zip(times["numpy Generators"][1],
+                                                    times["es_tasks.streams"][1], strict=True))
+    slow, quick = times["numpy Generators"][0], times["es_tasks.streams"][0]
+    print(f"\nper-episode draws of one generation (41 × {E} streams, {E} initial states): "
+          f"identical: {same}")
+    print(f"  numpy Generators : {1e3 * slow:7.2f} ms CPU")
+    print(f"  es_tasks.streams : {1e3 * quick:7.2f} ms CPU   ({slow / quick:5.1f}x)")
 
 
 if __name__ == "__main__":

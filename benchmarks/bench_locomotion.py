@@ -17,7 +17,10 @@ that a busy machine slows every column alike (the median round is printed):
   builds its candidate's policy, as an evaluator stepping one env would).
 
 Targets (issue 5): MuJoCo ours/raw ≥ 0.8 and ours/ref ≥ 2; PyBullet ours/ref ≥ 1.5 and at least
-the authors' recorded rates (docs/reference.md §2). Prints figures, asserts nothing. Example::
+the authors' recorded rates (docs/reference.md §2). Issue 15 adds ours/replay ≥ 0.9 (MuJoCo)
+and ≥ 0.8 (PyBullet), printed as ``(≥…)`` checks. Prints figures, asserts nothing. On a machine
+shared with other work, ``--cpu-time`` times each column by the process's CPU time, so that
+time spent waiting for a core counts in no column. Example::
 
     .venv/bin/python benchmarks/bench_locomotion.py --tasks mujoco/HalfCheetah pybullet/Hopper \\
         --seconds 1 --rounds 3
@@ -57,12 +60,15 @@ GYM_IDS = {
 SIGMA = 0.02
 
 
+CLOCK = time.perf_counter  # --cpu-time: time.process_time
+
+
 def timed(chunk: Callable[[], int], seconds: float) -> float:
     """Steps per second of repeated ``chunk()`` calls (each returns its step count)."""
-    steps, start = 0, time.perf_counter()
+    steps, start = 0, CLOCK()
     while True:
         steps += chunk()
-        elapsed = time.perf_counter() - start
+        elapsed = CLOCK() - start
         if elapsed >= seconds:
             return steps / elapsed
 
@@ -204,7 +210,7 @@ def bench(name: str, batch: int, max_steps: int, seconds: float, rounds: int) ->
     if setup.family == "mujoco":
         checks = [
             _ratio("ours/raw", ours, rate["raw"], 0.8),
-            _ratio("ours/replay", ours, rate["replay"]),
+            _ratio("ours/replay", ours, rate["replay"], 0.9),
             _ratio("ours/ref", ours, rate["ref"], 2.0),
         ]
     else:
@@ -212,7 +218,7 @@ def bench(name: str, batch: int, max_steps: int, seconds: float, rounds: int) ->
         checks = [
             _ratio("ours/ref", ours, rate["ref"], 1.5),
             _ratio("ours/raw", ours, rate["raw"]),
-            _ratio("ours/replay", ours, rate["replay"]),
+            _ratio("ours/replay", ours, rate["replay"], 0.8),
             _ratio("ours/authors", ours, authors, 1.0) if authors else "authors n/a",
         ]
     print(f"{name:22s} {figures}  |  " + "  ".join(checks), flush=True)
@@ -242,10 +248,19 @@ def main() -> None:
         help="PyBullet candidates per evaluate (they run one after another anyway)",
     )  # fmt: skip
     parser.add_argument("--max-steps", type=int, default=1000, help="episode length limit")
+    parser.add_argument(
+        "--cpu-time", action="store_true",
+        help="time with the process's CPU time instead of the wall clock (a machine shared "
+             "with other work: time the process waits for a core is not counted)",
+    )  # fmt: skip
     args = parser.parse_args()
+    global CLOCK
+    if args.cpu_time:
+        CLOCK = time.process_time
     print(f"env-steps/s on one core; batch {args.batch} (PyBullet {args.bullet_batch}), "
           f"{args.rounds} rounds × "
-          f"{args.seconds:g} s per column, median round", flush=True)  # fmt: skip
+          f"{args.seconds:g} s {'CPU time' if args.cpu_time else ''} per column, median round",
+          flush=True)  # fmt: skip
     for name in args.tasks:
         batch = args.bullet_batch if name.startswith("pybullet/") else args.batch
         bench(name, batch, args.max_steps, args.seconds, args.rounds)

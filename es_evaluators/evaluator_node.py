@@ -39,7 +39,8 @@ from es_tasks import policies
 PARAMETERS = [
     ParamSpec("capacity", 0, "most candidates per lease (0: as many as the optimizer shares)"),
     ParamSpec("heartbeat_period_s", 1.0, "seconds between heartbeats on /es/evaluator_status"),
-    ParamSpec("wait_s", 0.1, "longest wait between work requests when there is nothing to do"),
+    ParamSpec("wait_s", 1.0, "longest wait between work requests when there is nothing to do "
+              "(a new generation ends the wait at once)"),
 ]
 UNLIMITED = 2**31 - 1
 

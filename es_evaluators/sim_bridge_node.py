@@ -26,9 +26,7 @@ import sys
 from typing import Any
 
 import numpy as np
-import rclpy
 import yaml
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -180,25 +178,16 @@ class SimBridgeNode(Node):
                             f"at most")
         return response
 
+    def destroy_node(self) -> None:
+        """The simulator goes with the node."""
+        bridge = getattr(self, "bridge", None)
+        if bridge is not None:
+            bridge.close()
+        super().destroy_node()
+
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = SimBridgeNode()
-        while rclpy.ok():
-            spinning.spin_once(node, 1.0)
-        return 0
-    except ParameterError as exc:
-        print(f"sim_bridge: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.bridge.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return spinning.serve(SimBridgeNode, "sim_bridge", argv)
 
 
 if __name__ == "__main__":

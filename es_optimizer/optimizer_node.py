@@ -48,9 +48,13 @@ from es_optimizer.run.progress import ProgressLog
 from es_optimizer.run.rate_limit import RateLimit
 from es_optimizer.run.records import BestPolicy
 from es_optimizer.run.refusals import Refusals
+from es_optimizer.run.replies import Answered
 from es_optimizer.run.run_dir import RunDirectory
 from es_optimizer.run.work import work_of
 from es_tasks.base import EvalConditions
+
+#: How stale the list of evaluators alive may be (heartbeats come about once a second).
+ALIVE_EVERY_S = 0.05
 
 _STATUS = {"work": RequestWork.Response.STATUS_WORK, "wait": RequestWork.Response.STATUS_WAIT,
            "done": RequestWork.Response.STATUS_DONE,
@@ -78,6 +82,9 @@ class OptimizerNode(Node):
         self.run_dir = RunDirectory(Path(self.config.runs_dir) / self.config.run_id)
         self.evolution = self.open_run()
         self.evaluators = EvaluatorRegistry(self.config.heartbeat_timeout_s)
+        self._alive: list[str] = []
+        self._alive_at = -float("inf")
+        self._answered = Answered()
         self.progress = ProgressLog(self.config, self.get_logger().info)
         self.current: GenerationInProgress | None = None
         self.finished = False
@@ -130,7 +137,12 @@ class OptimizerNode(Node):
                               f"or give this run another run_id")
 
     def alive(self) -> list[str]:
-        return self.evaluators.alive(time.monotonic(), self.config.family)
+        """The evaluators alive, read at most every :data:`ALIVE_EVERY_S` (each read scans the
+        registry; every request and every turn of the loop asks)."""
+        now = time.monotonic()
+        if now - self._alive_at > ALIVE_EVERY_S:
+            self._alive, self._alive_at = self.evaluators.alive(now, self.config.family), now
+        return self._alive
 
     # --- services ------------------------------------------------------------------------
 
@@ -155,8 +167,12 @@ class OptimizerNode(Node):
             resp.status = RequestWork.Response.STATUS_WAIT
             resp.reason = f"request refused: {reason}"
             return self.signer.sign(resp, req.nonce)
+        again = self._answered.get(req.evaluator_id, req.nonce)
+        if again is not None:  # a re-sent request: its first answer was late, not lost
+            return again
         if self.current is not None and not self.evaluators.known(req.evaluator_id):
             self.evaluators.heard(req.evaluator_id, list(req.families), now)  # before a beat
+            self._alive_at = -float("inf")
         offer, lost = offer_work(self.config.run_id, self.config.family, self.config.task,
                                  self.finished, self.current, req.evaluator_id,
                                  list(req.families), req.capacity, len(self.alive()), now)
@@ -171,7 +187,7 @@ class OptimizerNode(Node):
             resp.generation, resp.lease_id = offer.generation, offer.lease.lease_id
             resp.candidate_ids = offer.lease.candidate_ids
             resp.lease_timeout_s = self.config.lease_timeout_s
-        return self.signer.sign(resp, req.nonce)
+        return self._answered.keep(req.evaluator_id, req.nonce, self.signer.sign(resp, req.nonce))
 
     def on_submit_results(self, req: SubmitResults.Request, resp: SubmitResults.Response):
         unauthentic = self.signer.check(req)
@@ -221,9 +237,9 @@ class OptimizerNode(Node):
         """:meth:`spread`, waited for, on whichever evaluators are ready."""
         evaluation = self.spread(conditions, genome)
         while not evaluation.complete:
-            ready = self.ready_evaluators()
+            ready = self.ready_evaluators() if evaluation.schedule.waiting else []
             evaluation.poll([e for e in ready if e not in evaluation.schedule.busy])
-            self.progress.waiting(bool(ready), time.monotonic())
+            self.progress.waiting(bool(self.alive()), time.monotonic())
             self.spin_for(0.05)
         return evaluation.result()
 
@@ -302,9 +318,9 @@ class OptimizerNode(Node):
             if evaluation is not None:
                 busy |= evaluation.schedule.busy
         for evaluation in self.posts:
-            if evaluation is not None:
-                takers = self.post_eval_takers(busy)
-                evaluation.poll(takers)
+            if evaluation is not None:  # takers are looked for only while a chunk waits
+                evaluation.poll(self.post_eval_takers(busy) if evaluation.schedule.waiting
+                                else [])
                 busy |= evaluation.schedule.busy
         while self.posts and (self.posts[0] is None or self.posts[0].complete):
             evaluation = self.posts.popleft()
@@ -418,7 +434,12 @@ def main(argv: list[str] | None = None) -> int:
         except RCLError as exc:  # e.g. a --params-file rcl cannot parse
             raise ConfigError(f"cannot start: {str(exc).splitlines()[0]}") from exc
         node = node_class()()
-        node.run()
+        try:
+            node.run()
+        except RCLError:
+            if rclpy.ok():
+                raise
+            raise KeyboardInterrupt from None  # SIGINT shut the context down mid-call
         return 0
     except (ParameterError, ConfigError, SecretError, KeyError) as exc:
         print(f"optimizer: {exc.args[0] if exc.args else exc}", file=sys.stderr)

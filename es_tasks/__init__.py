@@ -23,3 +23,6 @@ register("pybullet/Ant", "es_tasks.pybullet.task:make_ant")
 register("pybullet/Walker2d", "es_tasks.pybullet.task:make_walker2d")
 register("pybullet/Humanoid", "es_tasks.pybullet.task:make_humanoid")
 register("swarm/Foraging", "es_tasks.swarm.foraging:make")
+# Load generators for benchmarking the optimizer (they sleep instead of simulating):
+register("load/Humanoid", "es_tasks.load:make_humanoid")
+register("load/DoublePole", "es_tasks.load:make_double_pole")

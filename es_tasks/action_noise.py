@@ -37,6 +37,16 @@ class ActionNoise:
                 self._draws[row] = self._streams[row].standard_normal((CHUNK, self.act_dim))
         return self.std * self._draws[rows, offset]
 
+    def row(self, row: int, step: int) -> np.ndarray:
+        """``self(np.array([row]), step)[0]``: the noise [act_dim] of one episode (row
+        ``row``), without the fancy indexing, for loops that step one episode at a time."""
+        if self.std == 0.0:
+            return np.zeros(self.act_dim)
+        offset = step % CHUNK
+        if offset == 0:
+            self._draws[row] = self._streams[row].standard_normal((CHUNK, self.act_dim))
+        return self.std * self._draws[row, offset]
+
 
 def batch_streams(
     noise_keys: np.ndarray,

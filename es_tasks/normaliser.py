@@ -93,7 +93,12 @@ def normalise(obs: np.ndarray, normaliser: Normaliser | None) -> np.ndarray:
     """clip((obs − mean) / std, ±clip), or ``obs`` unchanged when ``normaliser`` is None."""
     if normaliser is None:
         return obs
-    return np.clip((obs - normaliser.mean) / normaliser.std, -normaliser.clip, normaliser.clip)
+    # np.clip's numbers (NaN included) in four ufunc calls on one buffer: np.clip's Python
+    # wrapper costs more than the arithmetic on one step's observations
+    x = np.subtract(obs, normaliser.mean)
+    np.divide(x, normaliser.std, out=x)
+    np.maximum(x, -normaliser.clip, out=x)
+    return np.minimum(x, normaliser.clip, out=x)
 
 
 @jit(inline="always")

@@ -8,11 +8,15 @@ at once and a "wait up to 0.1 s" loop spins at ~1 kHz (measured: an idle evaluat
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 
-from rclpy.executors import SingleThreadedExecutor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+
+from es_optimizer.run.parameters import ParameterError
 
 #: Longest single wait of spin_until, so that a condition no callback signals (the graph: a
 #: subscriber appearing) is still seen promptly.
@@ -48,3 +52,24 @@ def spin_until(node: Node, seconds: float, done: Callable[[], bool] = lambda: Fa
             return False
         spin_once(node, min(remaining, POLL_S))
     return True
+
+
+def serve(make_node: Callable[[], Node], program: str, argv: list[str] | None = None) -> int:
+    """Run a callback-driven node until shutdown: the ``main`` of the controller and the sim
+    bridge. A bad parameter is one line on stderr and exit 2; Ctrl-C is a clean exit 0."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = make_node()
+        while rclpy.ok():
+            spin_once(node, 1.0)
+        return 0
+    except ParameterError as exc:
+        print(f"{program}: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -7,9 +7,23 @@ are re-issued and the post-evaluation stops waiting for it.
 
 from __future__ import annotations
 
+from typing import Any
+
 #: Most evaluators remembered: past this, those silent longest are forgotten (a node inventing
 #: a new id per heartbeat must not grow the table, and every scan of it, without bound).
 MAX_EVALUATORS = 4096
+
+
+def remember(table: dict, key: Any, value: Any, capacity: int) -> int:
+    """Put ``key`` last in ``table`` (insertion order = recency) and forget the oldest keys
+    beyond ``capacity``; how many were forgotten."""
+    table.pop(key, None)
+    table[key] = value
+    forgotten = 0
+    while len(table) > capacity:
+        del table[next(iter(table))]
+        forgotten += 1
+    return forgotten
 
 
 class EvaluatorRegistry:
@@ -23,11 +37,9 @@ class EvaluatorRegistry:
 
     def heard(self, evaluator_id: str, families: list[str] | tuple[str, ...], now: float) -> None:
         """``evaluator_id`` (serving ``families``) was heard from at ``now``."""
-        self._last.pop(evaluator_id, None)  # re-inserted last: the dict stays in hearing order
-        self._last[evaluator_id] = (now, tuple(families))
-        while len(self._last) > self.capacity:
-            del self._last[next(iter(self._last))]  # the one silent longest
-            self.forgotten += 1
+        # the dict stays in hearing order: those forgotten are those silent longest
+        self.forgotten += remember(self._last, evaluator_id, (now, tuple(families)),
+                                   self.capacity)
 
     def known(self, evaluator_id: str) -> bool:
         return evaluator_id in self._last

@@ -67,7 +67,7 @@ class Finished:
 class Pipeline:
     """The generations of one run between conclude and their post-evaluation's return."""
 
-    def __init__(self, evolution: Evolution, depth: int = 2) -> None:
+    def __init__(self, evolution: Evolution, depth: int = 3) -> None:
         if depth < 1:
             raise ValueError(f"pipeline depth must be at least 1, got {depth}")
         self.evolution, self.depth = evolution, depth

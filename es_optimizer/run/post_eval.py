@@ -132,6 +132,11 @@ class PostEvalSchedule:
         return gone
 
     @property
+    def waiting(self) -> bool:
+        """Whether some chunk is neither done nor running."""
+        return len(self.done) + len(self.running) < len(self.chunks)
+
+    @property
     def complete(self) -> bool:
         return len(self.done) == len(self.chunks)
 

@@ -1,10 +1,11 @@
 """How often one evaluator may ask for work before it is told to wait without a lease.
 
 A real evaluator asks after each lease and, when there is nothing to do, every ``wait_s``
-(0.1 s): about ten requests a second. A node asking a thousand times a second would otherwise
-spend the optimizer's one thread on lease bookkeeping (each request releases and re-grants the
-leases it holds). A token bucket per evaluator id answers the excess with "wait" before any
-of that; the table of buckets is bounded like the evaluator registry.
+(1 s) or when a new generation arrives: a few requests a second. A node asking a thousand
+times a second would otherwise spend the optimizer's one thread on lease bookkeeping (each
+request releases and re-grants the leases it holds). A token bucket per evaluator id answers
+the excess with "wait" before any of that; the table of buckets is bounded like the evaluator
+registry.
 """
 
 from __future__ import annotations

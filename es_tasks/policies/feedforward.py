@@ -53,7 +53,8 @@ def initial_genome(
 
 @jit()
 def _dense(x: np.ndarray, w: np.ndarray, b: np.ndarray, squash: bool) -> np.ndarray:
-    """y[i, r] = f(b[i] + x[i, r] @ w[i]) for candidate i and row r.
+    """y[i, r] = f(b[i] + x[i, r] @ w[i]) for candidate i and row r (``b`` float64, ``w``
+    float32 or float64: each weight is widened to float64, exactly, before its product).
 
     The sum over inputs runs in input order for every output unit (vectorised across output
     units, never re-associated), which is what makes results independent of the batch size.
@@ -75,6 +76,15 @@ def _dense(x: np.ndarray, w: np.ndarray, b: np.ndarray, squash: bool) -> np.ndar
     return y
 
 
+@jit()
+def _forward(x: np.ndarray, ws: tuple, bs: tuple, tanh_output: bool) -> np.ndarray:
+    """Every layer's ``_dense`` in one compiled call: tanh hidden layers, then the output."""
+    last = len(ws) - 1
+    for layer in range(len(ws)):
+        x = _dense(x, ws[layer], bs[layer], layer < last or tanh_output)
+    return x
+
+
 class FeedForwardPolicy(BatchPolicy):
     """k feed-forward policies (stateless: ``reset`` only records nothing)."""
 
@@ -91,14 +101,21 @@ class FeedForwardPolicy(BatchPolicy):
         self.output = spec["output"]
         self.bins = spec["bins"]
         self.layers: list[tuple[np.ndarray, np.ndarray]] = []
-        g = genomes.astype(np.float64)
+        # Weights keep a float32 genome's dtype: _dense widens each to float64 exactly as
+        # it multiplies, so the numbers are those of float64 weights at half the memory
+        # traffic (Humanoid's 40 candidates stream 25 MB of weights per step, not 50 MB).
+        # Biases start the float64 sums, so they are widened here.
+        g = genomes if genomes.dtype == np.float32 else genomes.astype(np.float64)
         start = 0
         for n_in, n_out in layer_shapes(spec, obs_dim, act_dim):
             w = g[:, start : start + n_in * n_out].reshape(self.k, n_in, n_out)
             start += n_in * n_out
-            b = g[:, start : start + n_out]
+            b = g[:, start : start + n_out].astype(np.float64)
             start += n_out
             self.layers.append((np.ascontiguousarray(w), np.ascontiguousarray(b)))
+        # the layers as two tuples, so that one compiled call evaluates the whole net
+        self._ws = tuple(w for w, _ in self.layers)
+        self._bs = tuple(b for _, b in self.layers)
         if self.output == "bins":
             if action_low is None or action_high is None:
                 raise ValueError("a 'bins' output needs action_low and action_high")
@@ -110,9 +127,16 @@ class FeedForwardPolicy(BatchPolicy):
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         x, batch_shape = self._rows(obs)
-        last = len(self.layers) - 1
-        for layer, (w, b) in enumerate(self.layers):
-            x = _dense(x, w, b, layer < last or self.output == "tanh")
+        return self._output(_forward(x, self._ws, self._bs, self.output == "tanh"), batch_shape)
+
+    def act_row(self, x: np.ndarray) -> np.ndarray:
+        """``act(x[None, None])[0, 0]`` of a one-candidate policy for one float64 observation
+        [obs_dim] (C-contiguous): the same numbers without the shape checks and reshapes, for
+        loops that step one episode at a time (PyBullet)."""
+        y = _forward(x.reshape(1, 1, self.obs_dim), self._ws, self._bs, self.output == "tanh")
+        return self._output(y, (1,)).reshape(self.act_dim)
+
+    def _output(self, x: np.ndarray, batch_shape: tuple[int, ...]) -> np.ndarray:
         if self.output == "bins":
             best = x.reshape(self.k, x.shape[1], self.act_dim, self.bins).argmax(axis=-1)
             # evonet's order of operations: 1 / (bins - 1) * k * (high - low) + low

@@ -68,6 +68,9 @@ class PybulletTask(Task):
         default_range = HUMANOID_INIT_RANGE.get(self.es_variant or "", INIT_RANGE)
         self.init_range = _init_range(init_range, default_range)
         self.obs_dim, self.act_dim = spec.obs_dim, spec.act_dim
+        # the torques clip actions to ±1: a ``bins`` output spans that (and a deployed
+        # controller must know it, es_evaluators.deploy)
+        self.action_low, self.action_high = -np.ones(self.act_dim), np.ones(self.act_dim)
         self.settings = settings_for(self.name)
         self.world = BulletWalker(spec, cheetah_es_fallen if self.es_termination else None)
 
@@ -108,8 +111,8 @@ class PybulletTask(Task):
         obs_sum, obs_sumsq = np.zeros((k, e, d)), np.zeros((k, e, d))
         obs_count = np.zeros((k, e))
         for i in range(k):
-            # actions span ±1 (only a ``bins`` output uses the bounds)
-            policy = make_policy(policy_spec, d, self.act_dim, genomes[i : i + 1], -1.0, 1.0)
+            policy = make_policy(policy_spec, d, self.act_dim, genomes[i : i + 1],
+                                 self.action_low, self.action_high)
             for j in range(e):
                 policy.reset((1,))
                 row = np.array([i * e + j])
@@ -147,14 +150,19 @@ class PybulletTask(Task):
         obs = self.reset_episode(seed)
         total, n_steps = 0.0, 0
         obs_sum, obs_sumsq = np.zeros(self.obs_dim), np.zeros(self.obs_dim)
+        # a feed-forward policy's act_row is act() on one observation without the reshapes;
+        # ActionNoise.row is noise(row, t)[0] without the fancy indexing (same numbers)
+        act_row = getattr(policy, "act_row", None)
+        if act_row is None:
+            act_row = lambda x: policy.act(x[None, None])[0, 0]  # noqa: E731
+        noise_row, r = noise.row, int(row[0])
         for t in range(max_steps):
             raw = obs.astype(np.float64)
             if sampled:
                 obs_sum += raw
                 obs_sumsq += raw * raw
-            x = normalise(raw, normaliser)
-            action = policy.act(x[None, None])[0] + noise(row, t)
-            obs, reward, done, _ = self.step(action[0])
+            action = act_row(normalise(raw, normaliser)) + noise_row(r, t)
+            obs, reward, done, _ = self.step(action)
             total += reward
             n_steps += 1
             if done:

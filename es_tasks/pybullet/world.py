@@ -47,6 +47,49 @@ _LOAD_FLAGS = (
 )
 
 
+_LIMIT_F32 = float(np.float32(0.99))  # "at a limit": |scaled position| > 0.99 in float32
+
+
+def numpy_sum(values: list[float]) -> float:
+    """``np.add.reduce`` of a float64 array of ``values``, bit for bit, in Python floats.
+
+    NumPy sums a 1-D reduction pairwise: fewer than 8 values left to right from 0.0, else
+    8 interleaved partial sums combined as a tree, the remainder added last; blocks beyond
+    128 values are split in halves (checked against NumPy in test_locomotion_speedups.py).
+    """
+    n = len(values)
+    if n < 8:
+        total = 0.0
+        for v in values:
+            total += v
+        return total
+    if n > 128:
+        half = n // 2
+        half -= half % 8
+        return numpy_sum(values[:half]) + numpy_sum(values[half:])
+    r0, r1, r2, r3, r4, r5, r6, r7 = values[:8]
+    i, stop = 8, n - n % 8
+    while i < stop:
+        r0 += values[i]
+        r1 += values[i + 1]
+        r2 += values[i + 2]
+        r3 += values[i + 3]
+        r4 += values[i + 4]
+        r5 += values[i + 5]
+        r6 += values[i + 6]
+        r7 += values[i + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    for v in values[stop:]:
+        total += v
+    return 0.0 + total  # the reduction starts from +0.0: a zero sum is +0.0, as NumPy's
+
+
+def _all_finite_clipped(values: list[float]) -> bool:
+    """Whether ``values`` clipped to ±5 are all finite, i.e. none is NaN."""
+    return math.isfinite(sum(values)) or all(v == v for v in values)
+
+
 @dataclass(slots=True)
 class StepTerms:
     """Everything one step's reward can be made of (the original env's names)."""
@@ -126,10 +169,13 @@ class BulletWalker:
         self._torso_row = self._links.index(self.torso_link) if self.torso_link >= 0 else -1
         self._state_id = pybullet.saveState(physicsClientId=cid)
         self.feet_contact = np.zeros(len(spec.feet), dtype=np.float32)
+        self._feet = [0.0] * len(spec.feet)  # the same contacts as Python floats
+        self._raw: list[float] = []
+        self.joints_at_limit = 0
         self.initial_z: float | None = spec.initial_z
         self.potential = 0.0
         self.steps = 0  # steps since the last reset
-        self.torso_xy = self.start_xy = np.zeros(2)
+        self.torso_xy = self.start_xy = (0.0, 0.0)
 
     def __del__(self) -> None:
         if getattr(self, "client", -1) >= 0 and pybullet is not None:
@@ -182,17 +228,19 @@ class BulletWalker:
         """Start an episode; return its first observation (float32)."""
         cid, robot = self.client, self.robot
         pybullet.restoreState(self._state_id, physicsClientId=cid)
-        rng = np.random.default_rng(int(seed))
-        for joint in self.joints:
-            angle = rng.uniform(low=-init_range, high=init_range)
+        # one draw of n values gives the n scalar draws of the original, in joint order
+        angles = np.random.default_rng(int(seed)).uniform(-init_range, init_range,
+                                                          size=len(self.joints))
+        for joint, angle in zip(self.joints, angles.tolist(), strict=True):
             pybullet.resetJointState(robot, joint, angle, 0, physicsClientId=cid)
         self._disable_motors(self.joints)
         self.feet_contact = np.zeros(len(self.spec.feet), dtype=np.float32)
+        self._feet = [0.0] * len(self.spec.feet)
         self.initial_z = self.spec.initial_z
         self.steps = 0
         state = self._calc_state()
         self.potential = -self._target_dist / DT
-        self.start_xy = self.torso_xy.copy()
+        self.start_xy = self.torso_xy
         return state
 
     def distance_travelled(self) -> float:
@@ -206,21 +254,17 @@ class BulletWalker:
 
         Scalars use :mod:`math` where it is bit-identical to NumPy's scalar ufuncs (sin, cos,
         atan2, sqrt) and NumPy where it is not (the 2-vector norm is a dot product, the
-        heading rotation a matrix product); means are ``add.reduce / n`` as ``ndarray.mean``
-        computes them, over arrays of the same shape and stride.
+        heading rotation a matrix product: BLAS may fuse their multiply-adds); means are sums
+        in ``ndarray.sum``'s order (:func:`numpy_sum`). Everything else is Python float
+        arithmetic, which rounds as NumPy's float64 ufuncs do, on the doubles pybullet returns:
+        a step costs two NumPy array constructions instead of dozens of small-array calls.
+        Leaves the unclipped float32 values, as doubles, in :attr:`_raw` for :meth:`step`.
         """
         cid, robot = self.client, self.robot
         joint_states = pybullet.getJointStates(robot, self.joints, physicsClientId=cid)
-        j = np.array(
-            [v for (pos, vel, *_), lo, span in zip(joint_states, self._lower, self._range,
-                                                   strict=True)
-             for v in (2 * (pos - lo) / span - 1.0, 0.1 * vel)],
-            dtype=np.float32,
-        )  # fmt: skip
-        self.joint_speeds = j[1::2]
-        self.joint_positions = j[0::2]
-        self.joints_at_limit = int(np.count_nonzero(np.abs(self.joint_positions) > 0.99))
-
+        joints = [v for (pos, vel, *_), lo, span in zip(joint_states, self._lower, self._range,
+                                                        strict=True)
+                  for v in (2 * (pos - lo) / span - 1.0, 0.1 * vel)]  # fmt: skip
         links = pybullet.getLinkStates(
             robot, self._links, computeLinkVelocity=int(self._torso_row >= 0),
             physicsClientId=cid,
@@ -237,28 +281,29 @@ class BulletWalker:
         if self._base_slot >= 0:
             rows.insert(self._base_slot, torso_pos)
         rows.append(self._floor_pos)
-        parts = np.array(rows)
-        x = np.add.reduce(parts[:, 0]) / self._n_parts
-        y = np.add.reduce(parts[:, 1]) / self._n_parts
+        x = numpy_sum([row[0] for row in rows]) / self._n_parts
+        y = numpy_sum([row[1] for row in rows]) / self._n_parts
         z = np.float64(torso_pos[2])  # np.float64: initial_z keeps NumPy's promotion rules
-        self.torso_xy = np.array(torso_pos[:2])
+        self.torso_xy = (torso_pos[0], torso_pos[1])
         self.rpy = pybullet.getEulerFromQuaternion(torso_orn)
         if self.initial_z is None:
             self.initial_z = z
         roll, pitch, yaw = self.rpy
         to_target = np.array([TARGET_Y - y, TARGET_X - x])
         self._target_dist = math.sqrt(to_target.dot(to_target))
-        self.angle_to_target = math.atan2(to_target[0], to_target[1]) - yaw
+        self.angle_to_target = math.atan2(TARGET_Y - y, TARGET_X - x) - yaw
         cos, sin = math.cos(-yaw), math.sin(-yaw)
         rot_speed = np.array([[cos, -sin, 0], [sin, cos, 0], [0, 0, 1]])
-        vx, vy, vz = np.dot(rot_speed, np.array(speed))  # speed in the torso's heading frame
-        more = np.array(
+        vx, vy, vz = np.dot(rot_speed, speed).tolist()  # speed in the torso's heading frame
+        raw = np.array(
             [z - self.initial_z, math.sin(self.angle_to_target), math.cos(self.angle_to_target),
-             0.3 * vx, 0.3 * vy, 0.3 * vz, roll, pitch],
+             0.3 * vx, 0.3 * vy, 0.3 * vz, roll, pitch, *joints, *self._feet],
             dtype=np.float32,
         )  # fmt: skip
-        state = np.concatenate([more, j, self.feet_contact])
-        return np.minimum(np.maximum(state, -5), +5)  # np.clip's result, without its overhead
+        self._raw = values = raw.tolist()  # float32 values as doubles, unclipped
+        # |position| > 0.99 compared in float32, as NumPy compares a float32 array
+        self.joints_at_limit = sum(abs(p) > _LIMIT_F32 for p in values[8 : 8 + len(joints) : 2])
+        return np.minimum(np.maximum(raw, -5), +5)  # np.clip's result, without its overhead
 
     def apply(self, action: np.ndarray) -> None:
         """Set the motor torques for ``action`` (clipped to ±1) until the next step."""
@@ -282,7 +327,8 @@ class BulletWalker:
             fallen = spec.terminates and alive < 0
         else:
             fallen = self.fall_rule(z, pitch, self.feet_contact)
-        done = bool(fallen) or not np.isfinite(state).all()
+        raw = self._raw
+        done = bool(fallen) or not _all_finite_clipped(raw)
         index = self.steps
         self.steps += 1
         potential_old = self.potential
@@ -291,15 +337,22 @@ class BulletWalker:
 
         contacts = pybullet.getContactPoints(self.robot, self.floor, physicsClientId=cid)
         touching = {c[3] for c in contacts if c[4] == -1}
+        feet = self._feet
         for i, link in enumerate(self.foot_links):
-            self.feet_contact[i] = 1.0 if link in touching else 0.0
+            feet[i] = 1.0 if link in touching else 0.0
+        self.feet_contact[:] = feet
 
+        # NumPy's float64 reductions, in Python floats (numpy_sum: the same order); the
+        # joint speeds and positions are the observation's float32 values
         n = len(a)
-        mean_sq = float(np.add.reduce(np.square(a)) / n)
-        mean_power = float(np.add.reduce(np.abs(a * self.joint_speeds)) / n)
+        actions = a.tolist()
+        speeds = raw[9 : 9 + 2 * n : 2]
+        mean_sq = numpy_sum([v * v for v in actions]) / n
+        mean_power = numpy_sum([abs(v * s) for v, s in zip(actions, speeds, strict=True)]) / n
         electricity = spec.electricity_cost * mean_power
         electricity += spec.stall_torque_cost * mean_sq
-        positions = np.abs(state[8 : 8 + 2 * n : 2]).astype(np.float64)  # as observed
+        # joint positions as observed (clipped to ±5): their excess beyond ±1
+        excess = [max(abs(min(max(p, -5.0), 5.0)) - 1.0, 0.0) for p in raw[8 : 8 + 2 * n : 2]]
         terms = StepTerms(
             alive=alive,
             progress=progress,
@@ -309,8 +362,8 @@ class BulletWalker:
             joints_at_limit=self.joints_at_limit,
             mean_sq_action=mean_sq,
             angle_to_target=float(self.angle_to_target),
-            joint_excess=float(np.add.reduce(np.maximum(positions - 1.0, 0.0))),
+            joint_excess=numpy_sum(excess),
             step=index,
-            feet_contact=tuple(self.feet_contact.tolist()),
+            feet_contact=tuple(feet),
         )
         return state, done, terms

@@ -21,6 +21,7 @@ from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from es_optimizer.ros import convert, services, spinning
 from es_optimizer.ros import names as es_names
 from es_optimizer.ros.qos import LATCHED
+from es_optimizer.ros.signing import new_nonce
 from es_optimizer.run.work import evaluate, task_for
 
 
@@ -57,8 +58,12 @@ def main() -> None:
     send("wrong_count", fitness=convert.packed(result.fitness[:1], np.float64))
     send("nan", fitness=convert.packed(np.full(len(result.fitness), np.nan), np.float64))
     # The NaN rejection released the lease; take the same ids again before answering right.
-    lease = services.call(node, request_work, RequestWork.Request(
-        evaluator_id="/misbehaving_evaluator", families=["cartpole"], capacity=2))
+    again = RequestWork.Request(evaluator_id="/misbehaving_evaluator", families=["cartpole"],
+                                capacity=2, nonce=new_nonce())
+    lease = services.call(node, request_work, again)
+    resent = services.call(node, request_work, again)  # as if the first answer were late
+    print(json.dumps({"case": "resent_request", "accepted": resent.lease_id == lease.lease_id,
+                      "reason": f"lease {lease.lease_id}, then {resent.lease_id}"}), flush=True)
     result = evaluate(task_for(work.task, work.task_options), work, list(lease.candidate_ids))
     steps = result.episode_steps.ravel().astype(np.uint64)
     steps[0] = 10**9  # a fake step count would use up the run's budget

@@ -113,6 +113,14 @@ def robot(ros_env, monkeypatch):
     return context, Node("robot", context=context)
 
 
+def stop(node: Node, context: rclpy.Context, proc: subprocess.Popen) -> None:
+    """End a test's robot node and the controller process."""
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
 def start_controller(tmp_path, ros_env, *params: str) -> tuple[subprocess.Popen, object]:
     log = tmp_path / "controller.log"
     args = [a for p in params for a in ("-p", p)]
@@ -147,10 +155,7 @@ def test_controller_node_over_dds(tmp_path, ros_env, monkeypatch):
         pub.publish(Float64MultiArray(data=[1.0, 2.0]))  # wrong length: refused, logged
         spinning.spin_until(node, 2.0)
     finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop(node, context, proc)
     expected = Controller(saved)
     first = [expected.act(o).tolist() for o in observations]
     assert actions == first + first
@@ -198,10 +203,7 @@ def test_controller_from_a_bag_alone_with_watchdog_and_wrong_sizes(tmp_path, ros
         pub.publish(Float64MultiArray(data=observations[0].tolist()))  # still serving
         assert spinning.spin_until(node, 10, lambda: len(commands) > count), log.read_text()
     finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop(node, context, proc)
     expected = Controller(best)
     assert [c for _, c in commands[: len(observations)]] == [
         expected.act(o).tolist() for o in observations]
@@ -277,9 +279,6 @@ def test_controller_runs_a_real_runs_bins_policy_from_its_bag_alone(tmp_path, ro
             pub.publish(Float64MultiArray(data=o.tolist()))
             assert spinning.spin_until(node, 10, lambda c=count: len(commands) > c)
     finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop(node, context, proc)
     expected = Controller(best)
     assert commands == [expected.act(o).tolist() for o in observations]

@@ -4,6 +4,7 @@ tasks' settings."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 
@@ -76,7 +77,9 @@ def test_one_file_per_problem():
 def test_every_task_name_starts_with_its_family():
     """es-evolve picks the evaluator executable from the name's prefix."""
     for name in es_tasks.names():
-        assert name.split("/")[0] in {"mujoco", "pybullet", "cartpole", "swarm"}
+        family = name.split("/")[0]
+        assert family in {"mujoco", "pybullet", "cartpole", "swarm", "load"}, name
+        assert importlib.util.find_spec(f"es_evaluators.{family}_evaluator") is not None, name
 
 
 @pytest.mark.parametrize("stem", sorted(PAPER_PROBLEMS))

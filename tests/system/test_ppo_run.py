@@ -17,7 +17,7 @@ from conftest import REPO, isolated_ros_env
 from es_evaluators.controller_node import SENSOR_QOS, Controller
 from es_optimizer.bag.reader import read_run
 from es_optimizer.ros import spinning
-from es_optimizer.run.policy_file import load_policy
+from es_optimizer.run.policy_file import load_best_policy, load_policy
 from es_tasks.policies import make_policy, num_params
 
 BIN = Path(sys.prefix) / "bin"
@@ -68,7 +68,8 @@ def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
     observation = np.random.default_rng(2).normal(size=15)
     x = np.clip((observation - saved["obs_mean"]) / saved["obs_std"], -5, 5)
     expected = make_policy(spec, 15, 3, saved["genome"][None]).act(x[None])[0]
-    np.testing.assert_array_equal(Controller(saved).act(observation), expected)
+    np.testing.assert_array_equal(Controller(load_best_policy(run_dir)).act(observation),
+                                  expected)
     log = tmp_path / "controller.log"
     with open(log, "w") as stream:
         proc = subprocess.Popen([sys.executable, "-m", "es_evaluators.controller_node",
@@ -93,4 +94,6 @@ def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
         proc.terminate()
         proc.wait(timeout=10)
     np.testing.assert_array_equal(actions[0], expected)
-    assert "running the best policy of ppo (pybullet/Hopper" in log.read_text()
+    text = log.read_text()
+    assert "running the best policy of ppo from run directory" in text
+    assert "(pybullet/Hopper" in text

@@ -356,6 +356,7 @@ def test_rejections_are_logged_with_reasons(tmp_path, ros_env):
         assert not replies[case]["accepted"], case
         assert reason in replies[case]["reason"], (case, replies[case])
     assert replies["good"]["accepted"], replies["good"]
+    assert replies["resent_request"]["accepted"], replies["resent_request"]  # the same lease
     log = system.log(opt)
     for case, reason in expected.items():
         if case != "evaluate_wrong_length":

@@ -305,3 +305,17 @@ def test_evolution_cycle_counts_every_step_and_resumes_exactly():
     with pytest.raises(ValueError, match="lacks results"):
         plan = a.plan()
         a.conclude(plan, a.new_results(plan))
+
+
+def test_a_resent_work_request_gets_its_first_answer_again():
+    """Same evaluator, same nonce: the kept answer (no second lease); a new nonce is new."""
+    from es_optimizer.run.replies import Answered
+
+    answered = Answered(capacity=2)
+    first = answered.keep("e1", 7, "lease A")
+    assert answered.get("e1", 7) is first
+    assert answered.get("e1", 8) is None and answered.get("e2", 7) is None
+    answered.keep("e2", 0, "b")
+    assert answered.get("e2", 0) is None  # nonce 0 is no nonce: never matched
+    answered.keep("e3", 1, "c")
+    assert answered.get("e1", 7) is None and answered.get("e3", 1) == "c"  # bounded

@@ -1,0 +1,118 @@
+"""Many load evaluator nodes in one process: the evaluator side of ``bench_scale.py``.
+
+A load generator, not an evaluator to run work on: every node serves the ``load`` family
+(:mod:`es_tasks.load`, whose evaluation is a sleep), so a few processes can stand in for
+hundreds of evaluators. Each node is a real :class:`~es_evaluators.evaluator_node.EvaluatorNode`
+with its own executor (:func:`es_optimizer.ros.spinning.executor_of`) and its own thread
+running the evaluators' own loop, ``pull_once``; the process shares one DDS participant.
+
+``EvaluatorNode`` takes no node name — it names itself ``<family>_evaluator_<host>_<pid>``, the
+same for every node of a process, which would make them one evaluator to the optimizer — so
+this runner gives each node a numbered name by replacing the module's ``default_node_name``
+while it builds them (the change the node should get instead: a ``node_name`` argument).
+
+Each node notes when it asked for work and whether it got a lease; on SIGINT or SIGTERM the
+process stops its nodes and writes those events to ``--events`` (``.npz``: ``time`` in
+``time.time()`` seconds and ``leased``, 1 for a lease — one RequestWork and one SubmitResults
+call — and 0 for a request answered without one), so that the benchmark can count the calls
+the optimizer served in any time window.
+
+    .venv/bin/python benchmarks/load_pool.py --nodes 16 --events /tmp/pool0.npz \
+        [--ros-args -p wait_s:=0.1 ...]   # the evaluators' parameters, for every node
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from es_evaluators.threads import single_threaded_numerics  # noqa: E402
+
+single_threaded_numerics()
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from es_evaluators import evaluator_node  # noqa: E402
+from es_optimizer.ros import services  # noqa: E402
+
+FAMILY = "load"
+
+
+def numbered_nodes(count: int) -> list[evaluator_node.EvaluatorNode]:
+    """``count`` evaluator nodes named ``…_<pid>_<i>`` (see the module doc)."""
+    default = evaluator_node.default_node_name
+    nodes = []
+    try:
+        for index in range(count):
+            evaluator_node.default_node_name = (
+                lambda family, i=index: f"{default(family)}_{i}")
+            nodes.append(evaluator_node.EvaluatorNode([FAMILY]))
+    finally:
+        evaluator_node.default_node_name = default
+    return nodes
+
+
+def serve(node: evaluator_node.EvaluatorNode, stop: threading.Event,
+          events: list[tuple[float, int]]) -> None:
+    """The evaluator's own loop (``evaluator_node.run``), noting every request for work."""
+    while not stop.is_set():
+        asked = bool(node.runs_to_ask())
+        t = time.time()
+        try:
+            leased = node.pull_once()
+        except services.ServiceUnavailableError:
+            node.idle(node.wait_s)
+            continue
+        except Exception:  # the context shut down under a waiting call
+            if stop.is_set():
+                return
+            raise
+        if asked:
+            events.append((t, int(leased)))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--nodes", type=int, required=True, help="evaluator nodes to start")
+    parser.add_argument("--events", type=Path, required=True, help=".npz file for the events")
+    args, ros_args = parser.parse_known_args()  # e.g. --ros-args -p wait_s:=1.0
+    if args.nodes < 1:
+        print(f"load_pool: --nodes must be >= 1, got {args.nodes}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    nodes = numbered_nodes(args.nodes)
+    events: list[list[tuple[float, int]]] = [[] for _ in nodes]
+    threads = [threading.Thread(target=serve, args=(node, stop, mine), daemon=True)
+               for node, mine in zip(nodes, events, strict=True)]
+    for thread in threads:
+        thread.start()
+    print(f"load_pool {os.getpid()}: {len(nodes)} nodes up", flush=True)
+    while not stop.wait(0.5):
+        pass
+    for thread in threads:
+        thread.join(timeout=5.0)
+    every = sorted(e for mine in events for e in mine)
+    np.savez(args.events, time=np.array([t for t, _ in every], dtype=np.float64),
+             leased=np.array([k for _, k in every], dtype=np.int8))
+    for node in nodes:
+        node.stop()
+        node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
