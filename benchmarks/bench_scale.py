@@ -543,7 +543,7 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=16, help="evaluator processes")
     parser.add_argument("--wait-s", type=float, default=None,
                         help="the evaluators' wait_s parameter: longest pause between work "
-                             "requests while idle (unset: the evaluator's default, 0.1)")
+                             "requests while idle (unset: the evaluator's default, 1.0)")
     parser.add_argument("--no-pin", action="store_true",
                         help="do not pin the optimizer to a core of its own")
     parser.add_argument("--profile", type=Path, default=None,
