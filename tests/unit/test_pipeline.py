@@ -45,7 +45,7 @@ def _post(config, task, concluded) -> EpisodeResults:
 def _pipelined(config, task, evolution: Evolution | None = None):
     """The node's order: post-evaluations finish one generation late (two in flight)."""
     evolution = evolution or Evolution(config, task)
-    pipeline = Pipeline(evolution)
+    pipeline = Pipeline(evolution, depth=3)  # the overlap, as deep as it goes
     finished, clock = [], 0.0
 
     def finish_oldest() -> None:
