@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
-import yaml
 
 from es_optimizer.bag.reader import ROW_FIELDS, BagError, RunRecord, learning_curve_png, read_run
+from es_optimizer.run.work import canonical_yaml
 
 #: (heading, StatsRow field, format) of the printed table.
 COLUMNS = (
@@ -165,8 +165,7 @@ def print_run(run: RunRecord, out: TextIO, rows_limit: int = 25) -> None:
 
 def _flow(mapping: dict) -> str:
     """A mapping as one line of YAML (``{hidden: [50], type: feedforward}``), '-' if empty."""
-    return yaml.safe_dump(mapping, sort_keys=True, default_flow_style=True).strip() \
-        if mapping else "-"
+    return canonical_yaml(mapping, flow=True) if mapping else "-"
 
 
 def write_csv(run: RunRecord, path: Path) -> None:

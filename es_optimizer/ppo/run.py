@@ -68,9 +68,7 @@ class PPORun:
 
     @property
     def done(self) -> bool:
-        if self.steps_used >= self.config.total_steps:
-            return True
-        return 0 < self.config.max_generations <= self.generation
+        return self.config.run_over(self.steps_used, self.generation)
 
     def start(self) -> None:
         """Build the trainer (envs, network) before the first update's announcement."""
@@ -104,8 +102,7 @@ class PPORun:
 
     def evaluation_due(self, update: Any) -> bool:
         """Whether ``update`` is post-evaluated: every ``eval_interval`` updates, and the last."""
-        last = self.steps_used >= self.config.total_steps or (
-            0 < self.config.max_generations <= update.index + 1)
+        last = self.config.run_over(self.steps_used, update.index + 1)
         return last or (update.index + 1) % self.options.eval_interval == 0
 
     def post_eval_conditions(self, update: Any) -> EvalConditions:

@@ -118,6 +118,15 @@ class RunConfig:
     def as_yaml(self) -> str:
         return yaml.safe_dump(self.__dict__, sort_keys=True)
 
+    def generation_limit_reached(self, generations: int) -> bool:
+        """Whether ``generations`` done (ES generations, PPO updates) reach
+        ``max_generations`` (0: no limit)."""
+        return 0 < self.max_generations <= generations
+
+    def run_over(self, steps_used: int, generations: int) -> bool:
+        """The end of a run: its step budget spent, or its generation limit reached."""
+        return steps_used >= self.total_steps or self.generation_limit_reached(generations)
+
 
 def _positive(name: str, value: int | float, minimum: float = 1) -> None:
     if value < minimum:

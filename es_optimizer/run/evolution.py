@@ -123,9 +123,7 @@ class Evolution:
 
     @property
     def done(self) -> bool:
-        if self.steps_used >= self.config.total_steps:
-            return True
-        return 0 < self.config.max_generations <= self.generation
+        return self.config.run_over(self.steps_used, self.generation)
 
     def plan(self) -> GenerationPlan:
         batch = self.algorithm.ask()

@@ -82,7 +82,7 @@ class Pipeline:
         """True: plan the next generation now; False: the run is over (finish what is in
         flight); None: not yet known, finish the oldest post-evaluation first."""
         ev, config = self.evolution, self.evolution.config
-        if 0 < config.max_generations <= ev.generation:
+        if config.generation_limit_reached(ev.generation):
             return False
         if not self.in_flight:
             return not ev.done

@@ -106,6 +106,15 @@ def _pid_of(children: dict[int, str], module: str) -> int:
     return next(pid for pid, command in children.items() if module in command)
 
 
+def _kill_child(proc, log: Path, children: dict[int, str], module: str, code: int) -> str:
+    """SIGKILL es-evolve's child running ``module``; es-evolve must exit ``code`` with every
+    child gone. Its log."""
+    os.kill(_pid_of(children, module), signal.SIGKILL)
+    assert proc.wait(timeout=60) == code, log.read_text()
+    _assert_all_gone(children)
+    return log.read_text()
+
+
 def _assert_all_gone(children: dict[int, str], timeout: float = 5.0) -> None:
     deadline = time.monotonic() + timeout
     while any(_alive(pid) for pid in children) and time.monotonic() < deadline:
@@ -141,10 +150,7 @@ def test_sigkill_of_es_evolve_leaves_no_child_running(tmp_path):
 
 def test_a_killed_optimizer_ends_es_evolve_non_zero_with_the_resume_hint(tmp_path):
     proc, log, children = _start_run(tmp_path)
-    os.kill(_pid_of(children, "es_optimizer.optimizer_node"), signal.SIGKILL)
-    assert proc.wait(timeout=60) == 128 + signal.SIGKILL, log.read_text()
-    _assert_all_gone(children)
-    text = log.read_text()
+    text = _kill_child(proc, log, children, "es_optimizer.optimizer_node", 128 + signal.SIGKILL)
     assert "optimizer ended the run (killed by SIGKILL" in text, text
     assert "run_id:=watched resume:=true" in text, text
 
@@ -153,10 +159,7 @@ def test_a_dead_recorder_stops_the_run_with_exit_4_and_the_resume_hint(tmp_path)
     """Decision: stop, not restart: a restarted recorder would miss what was published while
     none listened; the stopped run resumes from its checkpoint into the same bag."""
     proc, log, children = _start_run(tmp_path)
-    os.kill(_pid_of(children, "es_optimizer.recorder_node"), signal.SIGKILL)
-    assert proc.wait(timeout=60) == 4, log.read_text()
-    _assert_all_gone(children)
-    text = log.read_text()
+    text = _kill_child(proc, log, children, "es_optimizer.recorder_node", 4)
     assert "the recorder died (killed by SIGKILL" in text and "recorder.log" in text, text
     assert "run_id:=watched resume:=true" in text, text
     done = checkpoint.load(tmp_path / "runs/watched/checkpoint.pkl")["generation"]
@@ -180,10 +183,7 @@ def test_a_dead_evaluator_is_reported_and_the_run_goes_on(tmp_path):
 
 def test_the_last_evaluator_dying_stops_the_run_with_the_resume_hint(tmp_path):
     proc, log, children = _start_run(tmp_path)
-    os.kill(_pid_of(children, "es_evaluators.cartpole_evaluator"), signal.SIGKILL)
-    assert proc.wait(timeout=60) == 4, log.read_text()
-    _assert_all_gone(children)
-    text = log.read_text()
+    text = _kill_child(proc, log, children, "es_evaluators.cartpole_evaluator", 4)
     assert "no evaluator is left" in text and "run_id:=watched resume:=true" in text, text
 
 
