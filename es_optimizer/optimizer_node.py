@@ -244,8 +244,7 @@ class OptimizerNode(Node):
         """:meth:`spread`, waited for, on whichever evaluators are ready."""
         evaluation = self.spread(conditions, genome)
         while not evaluation.complete:
-            ready = self.ready_evaluators() if evaluation.schedule.waiting else []
-            evaluation.poll([e for e in ready if e not in evaluation.schedule.busy])
+            evaluation.move_on(evaluation.schedule.busy)
             self.progress.waiting(bool(self.alive()), time.monotonic())
             self.spin_for(0.05)
         return evaluation.result()
@@ -325,9 +324,8 @@ class OptimizerNode(Node):
             if evaluation is not None:
                 busy |= evaluation.schedule.busy
         for evaluation in self.posts:
-            if evaluation is not None:  # takers are looked for only while a chunk waits
-                evaluation.poll(self.post_eval_takers(busy) if evaluation.schedule.waiting
-                                else [])
+            if evaluation is not None:
+                evaluation.move_on(busy)
                 busy |= evaluation.schedule.busy
         while self.posts and (self.posts[0] is None or self.posts[0].complete):
             evaluation = self.posts.popleft()
@@ -405,6 +403,11 @@ class SpreadEvaluation:
 
     def result(self) -> EpisodeResults:
         return self.schedule.result()
+
+    def move_on(self, busy: set[str]) -> None:
+        """:meth:`poll` with the node's takers, looked for only while a chunk waits (they are
+        every evaluator's readiness, asked one by one), none of them in ``busy``."""
+        self.poll(self.node.post_eval_takers(busy) if self.schedule.waiting else [])
 
     def poll(self, takers: list[str]) -> None:
         """Send waiting chunks to ``takers``, file the answers that came, re-send the lost."""
