@@ -51,6 +51,7 @@ from es_optimizer.run.refusals import Refusals
 from es_optimizer.run.replies import Answered
 from es_optimizer.run.run_dir import RunDirectory
 from es_optimizer.run.work import work_of
+from es_optimizer.run.writes import WriteError, Writes
 from es_tasks.base import EvalConditions
 
 #: Generations in flight (es_optimizer.run.pipeline). 1: g's post-evaluation, statistics and
@@ -86,7 +87,8 @@ class OptimizerNode(Node):
         super().__init__("optimizer", automatically_declare_parameters_from_overrides=True)
         self.config, self.task = configure(declare_parameters(self, PARAMETERS))
         self.refuse_a_second_optimizer()
-        self.run_dir = RunDirectory(Path(self.config.runs_dir) / self.config.run_id)
+        self.run_dir = RunDirectory(Path(self.config.runs_dir) / self.config.run_id,
+                                    Writes(background=True))  # off the generation boundary
         self.evolution = self.open_run()
         self.evaluators = EvaluatorRegistry(self.config.heartbeat_timeout_s)
         self._alive: list[str] = []
@@ -116,7 +118,8 @@ class OptimizerNode(Node):
                                  HEARTBEAT)
         self.recorder: RecorderLink | None = None
         if self.config.wait_for_recorder:
-            self.recorder = RecorderLink(self, run_id, Outbox(self.run_dir.path / "outbox"),
+            self.recorder = RecorderLink(self, run_id, Outbox(self.run_dir.path / "outbox",
+                                                                self.run_dir.writes),
                                          self.config.recorder_timeout_s, self.spin_for,
                                          self.publishers_by_topic)
         self.get_logger().info(self.progress.banner(self.evolution.num_params, self.run_dir.path))
@@ -375,6 +378,7 @@ class OptimizerNode(Node):
                 self.get_logger().info(f"re-sent {resent} checkpointed generations that the "
                                        f"recorder had not confirmed on disk")
         self.evolve()
+        self.run_dir.writes.flush()  # the last checkpoint and best policy, before the test
         self.finished = True  # evaluators get no more leases, but still answer ~/evaluate
         self.progress.finished(self.evolution, self.run_dir.path, time.monotonic())
         best = self.evolution.best
@@ -446,6 +450,10 @@ def main(argv: list[str] | None = None) -> int:
         node = node_class()()
         try:
             node.run()
+            node.run_dir.writes.close()
+        except WriteError as exc:  # the run directory's disk: full, gone, read-only
+            raise RunAborted(f"cannot write the run directory {node.run_dir.path}: "
+                             f"{exc}") from exc
         except RCLError:
             if rclpy.ok():
                 raise
@@ -464,6 +472,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         if node is not None:
+            node.run_dir.writes.close(raise_failure=False)  # SIGINT too: nothing queued lost
             node.destroy_node()
         rclpy.try_shutdown()
 

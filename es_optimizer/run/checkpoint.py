@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-import os
 import pickle
 from pathlib import Path
 from typing import Any
 
+from es_optimizer.run.writes import write_atomic
+
+
+def serialised(state: dict[str, Any]) -> bytes:
+    return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
 
 def save(path: Path, state: dict[str, Any]) -> None:
-    """Write ``state`` to ``path`` via a temporary file, fsync and rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
-        pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    """Write ``state`` to ``path`` atomically (temporary file, fsync, rename)."""
+    write_atomic(path, serialised(state))
 
 
 def load(path: Path) -> dict[str, Any]:

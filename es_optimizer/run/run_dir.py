@@ -6,6 +6,7 @@ exactly (``resume: true``); a directory that already holds a run is never overwr
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,7 @@ from es_optimizer.run.config import ConfigError, RunConfig
 from es_optimizer.run.evolution import Evolution
 from es_optimizer.run.policy_file import save_best_policy, save_final_test
 from es_optimizer.run.records import BestPolicy, FinalTest
+from es_optimizer.run.writes import Writes, write_atomic
 from es_tasks.base import Task
 
 #: Settings a resumed run may change: how long it runs and how it is operated, not what it
@@ -46,9 +48,12 @@ def resume_changes(saved: dict[str, Any], config: RunConfig) -> list[str]:
 
 
 class RunDirectory:
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, writes: Writes | None = None) -> None:
+        """``writes``: where the checkpoint and best-policy writes go (default: done at once);
+        the optimizer node passes a background one (es_optimizer.run.writes)."""
         self.path = Path(path)
         self.checkpoint_path = self.path / "checkpoint.pkl"
+        self.writes = writes if writes is not None else Writes()
 
     def open(self, config: RunConfig, task: Task, log: Callable[[str], None]) -> Evolution:
         """The run's evolution: fresh, or resumed from the checkpoint when ``config.resume``."""
@@ -86,11 +91,15 @@ class RunDirectory:
         self.checkpoint_state(evolution.state_dict())
 
     def checkpoint_state(self, state: dict[str, Any]) -> None:
-        """Write a state taken earlier (a pipelined generation's, es_optimizer.run.pipeline)."""
-        checkpoint.save(self.checkpoint_path, state)
+        """Write a state taken earlier (a pipelined generation's, es_optimizer.run.pipeline),
+        serialised now: the run goes on changing it."""
+        self.writes.submit(functools.partial(write_atomic, self.checkpoint_path,
+                                             checkpoint.serialised(state)))
 
     def save_best(self, best: BestPolicy, task: Task) -> None:
-        save_best_policy(self.path, best, task.action_low, task.action_high)
+        """Queue the best policy's files (the record is never changed once made)."""
+        self.writes.submit(functools.partial(save_best_policy, self.path, best,
+                                             task.action_low, task.action_high))
 
     def save_final_test(self, test: FinalTest) -> Path:
         """``final_test.yaml``: the run's result, beside the bag's FinalTest message."""
