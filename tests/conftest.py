@@ -21,12 +21,17 @@ def isolated_ros_env(**extra: str) -> dict[str, str]:
     """Environment for child processes on a private DDS domain, discovery on localhost only.
 
     A domain id of its own keeps tests (and concurrent test runs on this machine) from
-    seeing each other's traffic; LOCALHOST keeps anything on the network out.
+    seeing each other's traffic; LOCALHOST keeps anything on the network out. UDP only, no
+    shared memory: the fault tests SIGKILL nodes, and a participant killed while it made a
+    Fast DDS shared-memory segment leaves it half-made in /dev/shm, where a later
+    participant opening it spins forever (seen in CI: docs/toolchain.md, "Stale shared
+    memory"). The benchmarks keep Fast DDS's default transports.
     """
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(1 + next(_DOMAINS) % 200)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
     env["PYTHONUNBUFFERED"] = "1"
     env.update(extra)
     return env
