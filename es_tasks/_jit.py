@@ -20,7 +20,9 @@ from pathlib import Path
 import numba
 
 _ROOT = Path(__file__).resolve().parent
-_NUMBA_SOURCES = ("_jit.py", "normaliser.py", "streams.py", "policies", "cartpole", "swarm")
+_NUMBA_SOURCES = (
+    "_jit.py", "normaliser.py", "streams.py", "policies", "cartpole", "swarm", "pybullet",
+)
 
 
 @functools.lru_cache(maxsize=1)

@@ -26,6 +26,7 @@ from es_tasks.inputs import batch_inputs
 from es_tasks.locomotion_settings import settings_for
 from es_tasks.normaliser import ObsSums, normalise
 from es_tasks.policies import make_policy
+from es_tasks.pybullet.episode import fast_episodes, fused_policy
 from es_tasks.pybullet.rewards import HUMANOID_INIT_RANGE, reward_function
 from es_tasks.pybullet.robots import ROBOTS, cheetah_es_fallen
 from es_tasks.pybullet.world import INIT_RANGE, BulletWalker, StepTerms
@@ -73,6 +74,7 @@ class PybulletTask(Task):
         self.action_low, self.action_high = -np.ones(self.act_dim), np.ones(self.act_dim)
         self.settings = settings_for(self.name)
         self.world = BulletWalker(spec, cheetah_es_fallen if self.es_termination else None)
+        self._fast = fast_episodes(self.world, self._reward)  # None: the Python loop only
 
     def _termination_option(self, robot: str, reward: str, value: bool | None) -> bool:
         if value is None:
@@ -146,7 +148,14 @@ class PybulletTask(Task):
         normaliser: Normaliser | None,
         sampled: bool,
     ) -> tuple[float, int, float, np.ndarray, np.ndarray, float]:
-        """One episode: (return, steps, distance, obs sum, obs sum of squares, obs count)."""
+        """One episode: (return, steps, distance, obs sum, obs sum of squares, obs count).
+
+        A feed-forward policy runs the compiled loop of :mod:`es_tasks.pybullet.episode`
+        (the same numbers); any other policy, or a world without it, the Python loop below.
+        """
+        if self._fast is not None and fused_policy(policy):
+            return self._fast.run(policy, seed, self.init_range, int(row[0]), noise, max_steps,
+                                  normaliser, sampled)  # fmt: skip
         obs = self.reset_episode(seed)
         total, n_steps = 0.0, 0
         obs_sum, obs_sumsq = np.zeros(self.obs_dim), np.zeros(self.obs_dim)
