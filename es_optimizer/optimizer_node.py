@@ -54,13 +54,6 @@ from es_optimizer.run.work import work_of
 from es_optimizer.run.writes import WriteError, Writes
 from es_tasks.base import EvalConditions
 
-#: Generations in flight (es_optimizer.run.pipeline). 1: g's post-evaluation, statistics and
-#: checkpoint before g+1 is published, as the in-process run does. Overlap (3) gives the same
-#: results (tests/unit/test_pipeline.py) but stalled a resumed optimizer in about 4 of 10 runs
-#: of tests/system/test_faults.py (killed and resumed five times, generations in flight at
-#: each kill); it stays off until that is understood (docs/speed.md).
-PIPELINE_DEPTH = 1
-
 #: How stale the list of evaluators alive may be (heartbeats come about once a second).
 ALIVE_EVERY_S = 0.05
 
@@ -288,7 +281,7 @@ class OptimizerNode(Node):
     def evolve(self) -> None:
         """Every generation of the run: while g+1 is evaluated, g's post-evaluation runs on
         the evaluators and g's statistics, best policy and checkpoint follow its return."""
-        self.pipeline = Pipeline(self.evolution, depth=PIPELINE_DEPTH)
+        self.pipeline = Pipeline(self.evolution, depth=self.config.pipeline_depth)
         self.posts: deque[SpreadEvaluation | None] = deque()  # one per generation in flight
         while True:
             decision = self.pipeline.may_plan_next()

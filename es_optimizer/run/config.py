@@ -58,7 +58,13 @@ PARAMETERS: list[ParamSpec] = [
     ParamSpec("recorder_timeout_s", 60.0, "with wait_for_recorder: abort if the run's recorder "
               "has not acknowledged the first generation within this many seconds"),
     ParamSpec("log_interval_s", 2.0, "at most one progress line per this many seconds"),
+    ParamSpec("pipeline_depth", 1, "generations in flight: 1 finishes g (post-evaluation, "
+              "statistics, checkpoint) before g+1 goes out; 2-3 run g's post-evaluation beside "
+              "g+1's evaluation, with the same results (docs/speed.md)", int),
 ]
+
+#: Most generations in flight: each holds a copy of the algorithm's state for its checkpoint.
+MAX_PIPELINE_DEPTH = 8
 
 
 class ConfigError(ValueError):
@@ -113,6 +119,7 @@ class RunConfig:
     wait_for_recorder: bool
     recorder_timeout_s: float
     sigma: float | None = None
+    pipeline_depth: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_yaml(self) -> str:
@@ -250,6 +257,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         wait_for_recorder=bool(values["wait_for_recorder"]),
         recorder_timeout_s=float(values["recorder_timeout_s"]),
         sigma=values.get("sigma"),
+        pipeline_depth=int(values.get("pipeline_depth", 1)),
     )
     for name in ("popsize", "total_steps", "episodes", "max_steps"):
         _positive(name, getattr(config, name))
@@ -261,6 +269,9 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
     _positive("action_noise", config.action_noise, 0)
     _positive("lease_timeout_s", config.lease_timeout_s, 0.1)
     _positive("recorder_timeout_s", config.recorder_timeout_s, 0.1)
+    if not 1 <= config.pipeline_depth <= MAX_PIPELINE_DEPTH:
+        raise ConfigError(f"parameter 'pipeline_depth' must be in 1..{MAX_PIPELINE_DEPTH}, got "
+                          f"{config.pipeline_depth}")
     if not 0.0 <= config.obs_sample_probability <= 1.0:
         raise ConfigError("parameter 'obs_sample_probability' must be in [0, 1], got "
                           f"{config.obs_sample_probability}")

@@ -1,9 +1,10 @@
 """The run directory's durable writes, in order, on a thread of their own.
 
 A generation ends with an outbox entry and a checkpoint, each a temporary file, an fsync and a
-rename, and sometimes the best policy's two files. On this machine's ext4 that took 7–13 ms of
-the optimizer's wall time per generation (cProfile of a double-pole run through two
-evaluators), at the generation boundary, where no evaluator has work. Nothing the evaluators
+rename, and sometimes the best policy's two files, at the generation boundary, where no
+evaluator has work. An fsync costs 0.6 ms on a quiet local ext4, but 7–13 ms of the
+optimizer's wall time a generation went to them with both cores busy (cProfile, double pole
+through two evaluators), and far more on network file systems. Nothing the evaluators
 need waits for them:
 
 - a generation whose checkpoint is not on disk when the process dies is done again on resume,
@@ -13,10 +14,11 @@ need waits for them:
   (:mod:`es_optimizer.run.outbox`), a deletion after the entry it deletes, the arrays of the
   best policy before its YAML. One thread does every write first in, first out.
 
-The data is serialised by the caller, before the job is queued: the thread never reads state
-that the run goes on changing. A failed write is raised to the caller at its next
-:meth:`Writes.submit` or :meth:`Writes.flush`, and nothing queued after it is written (a
-checkpoint must not land without the outbox entry queued before it).
+The data is serialised by the caller before the job is queued, or is a record never changed
+once made (the best policy): the thread never reads state that the run goes on changing. A
+failed write is raised to the caller at its next :meth:`Writes.submit` or
+:meth:`Writes.flush`, and nothing queued after it is written (a checkpoint must not land
+without the outbox entry queued before it).
 """
 
 from __future__ import annotations

@@ -36,10 +36,13 @@ def wait_generations(system: System, proc, count: int, timeout: float = 60.0) ->
         time.sleep(0.02)
 
 
-def test_every_fault_at_once_changes_nothing(tmp_path, undisturbed):
+@pytest.mark.parametrize("depth", [1, pytest.param(3, marks=pytest.mark.slow)])
+def test_every_fault_at_once_changes_nothing(tmp_path, undisturbed, depth):
+    """At ``pipeline_depth`` 3 the kills also land while g's post-evaluation runs beside
+    g+1's leases; the run still equals the undisturbed one-at-a-time run."""
     system = System(tmp_path, isolated_ros_env())
     params = params_file(tmp_path / "p.yaml", **LONG, run_id="faults",
-                         runs_dir=str(system.runs))
+                         runs_dir=str(system.runs), pipeline_depth=depth)
     try:
         recorder = system.recorder("run_id:=faults")
         victim = system.evaluator(0, "-p", "capacity:=4")

@@ -40,6 +40,8 @@ def _values(**changes: object) -> dict:
     ({"obs_sample_probability": float("nan")}, "'obs_sample_probability'", "[0, 1]"),
     ({"seed": -3}, "'seed'", ">= 0"),
     ({"max_generations": -1}, "'max_generations'", ">= 0"),
+    ({"pipeline_depth": 0}, "'pipeline_depth'", "in 1..8, got 0"),
+    ({"pipeline_depth": 9}, "'pipeline_depth'", "in 1..8, got 9"),
     ({"algorithm_options": "{bogus: 1}"}, "'algorithm_options'", "unknown option(s) bogus"),
     ({"algorithm_options": "{stepsize: abc}"}, "'algorithm_options'", "'stepsize' must be"),
     ({"algorithm_options": "[1, 2]"}, "'algorithm_options'", "YAML mapping"),
