@@ -35,6 +35,7 @@ from es_optimizer.ros.signing import SecretError, Signer, new_nonce
 from es_optimizer.run.config import PARAMETERS, ConfigError, configure
 from es_optimizer.run.evaluators import EvaluatorRegistry
 from es_optimizer.run.generation import GenerationInProgress, RunAborted, admit, offer_work
+from es_optimizer.run.leases import LeasePace
 from es_optimizer.run.outbox import Outbox
 from es_optimizer.run.pipeline import Concluded, Pipeline
 from es_optimizer.run.post_eval import (
@@ -87,6 +88,7 @@ class OptimizerNode(Node):
         self._alive: list[str] = []
         self._alive_at = -float("inf")
         self._answered = Answered()
+        self.pace = LeasePace()
         self.progress = ProgressLog(self.config, self.get_logger().info)
         self.current: GenerationInProgress | None = None
         self.finished = False
@@ -178,7 +180,8 @@ class OptimizerNode(Node):
             self._alive_at = -float("inf")
         offer, lost = offer_work(self.config.run_id, self.config.family, self.config.task,
                                  self.finished, self.current, req.evaluator_id,
-                                 list(req.families), req.capacity, len(self.alive()), now)
+                                 list(req.families), req.capacity, len(self.alive()), now,
+                                 self.pace.seconds_per_id(req.evaluator_id))
         if lost:  # logged once per evaluator: a flood of requests must not flood the log
             line = self.refusals.note("a held lease", req.evaluator_id, "it asked for work "
                                       "while holding one (its reply was lost?); re-issued")
@@ -200,6 +203,8 @@ class OptimizerNode(Node):
             return resp
         verdict = admit(self.config.run_id, self.current, convert.submission(req))
         resp.accepted, resp.reason = verdict.accepted, verdict.reason
+        if verdict.accepted:
+            self.pace.observe(req.evaluator_id, len(req.candidate_ids), req.eval_seconds)
         if not verdict.accepted:
             self.get_logger().warning(f"rejected results from {req.evaluator_id} (generation "
                                       f"{req.generation}, lease {req.lease_id}): {verdict.reason}")

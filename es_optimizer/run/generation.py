@@ -79,12 +79,13 @@ class GenerationInProgress:
     def complete(self) -> bool:
         return self.results.complete
 
-    def offer(self, evaluator_id: str, capacity: int, alive: int, now: float) -> tuple[
-            WorkOffer, list[Lease]]:
+    def offer(self, evaluator_id: str, capacity: int, alive: int, now: float,
+              seconds_per_id: float = 0.0) -> tuple[WorkOffer, list[Lease]]:
         """A lease for ``evaluator_id`` (or why not), and the leases it held before: an
-        evaluator that asks for work is not working on them, so its answer was lost."""
+        evaluator that asks for work is not working on them, so its answer was lost.
+        ``seconds_per_id``: its pace (:class:`~es_optimizer.run.leases.LeasePace`)."""
         lost = self.leases.release_holder(evaluator_id)
-        lease = self.leases.grant(evaluator_id, max(1, capacity), alive, now)
+        lease = self.leases.grant(evaluator_id, max(1, capacity), alive, now, seconds_per_id)
         if lease is None:
             return WorkOffer("wait", "every candidate of this generation is leased"), lost
         return WorkOffer("work", lease=lease, generation=self.generation), lost
@@ -197,7 +198,7 @@ def admit(run_id: str, current: GenerationInProgress | None, s: Submission) -> V
 def offer_work(run_id: str, family: str, task: str, finished: bool,
                current: GenerationInProgress | None, evaluator_id: str,
                families: list[str], capacity: int, alive: int,
-               now: float) -> tuple[WorkOffer, list[Lease]]:
+               now: float, seconds_per_id: float = 0.0) -> tuple[WorkOffer, list[Lease]]:
     """The answer of run ``run_id`` to an evaluator serving ``families`` that asks for work,
     and the leases it held before (see :meth:`GenerationInProgress.offer`)."""
     if finished:
@@ -207,4 +208,4 @@ def offer_work(run_id: str, family: str, task: str, finished: bool,
                                          f"{task}; {evaluator_id} serves {list(families)}"), []
     if current is None:
         return WorkOffer("wait", "between generations"), []
-    return current.offer(evaluator_id, capacity, alive, now)
+    return current.offer(evaluator_id, capacity, alive, now, seconds_per_id)

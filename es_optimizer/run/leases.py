@@ -8,6 +8,13 @@ Lease ids are random 63-bit numbers, not a counter: a node that did not receive 
 cannot guess one to submit forged results under it. Every lease granted in the generation
 is remembered, so the results of a lease that expired while its evaluator worked are still
 admitted (from that evaluator, for those ids) when they arrive first.
+
+A lease's deadline is ``lease_timeout_s`` plus twice the time its evaluator is expected to
+need for it (:class:`LeasePace`, from its earlier results). A fixed timeout shorter than the
+lease itself re-issues ids their holder is still evaluating: measured with the load generator,
+Humanoid's 250-candidate leases of two evaluators (110 s of work against the 60 s default)
+expired mid-way, the first evaluator to finish took half of the other's ids again, and a
+generation took 168 s instead of 113 s.
 """
 
 from __future__ import annotations
@@ -15,6 +22,12 @@ from __future__ import annotations
 import math
 import secrets
 from dataclasses import dataclass
+
+from es_optimizer.run.evaluators import MAX_EVALUATORS, remember
+
+#: A lease outlives the timeout by at most this many timeouts, whatever pace its evaluator
+#: claims (a hostile one could otherwise hold ids for ever).
+MAX_EXTENSION = 10.0
 
 
 @dataclass
@@ -59,15 +72,20 @@ class LeaseBook:
             self.release(lease.lease_id)
         return held
 
-    def grant(self, evaluator_id: str, capacity: int, alive: int, now: float) -> Lease | None:
+    def grant(self, evaluator_id: str, capacity: int, alive: int, now: float,
+              seconds_per_id: float = 0.0) -> Lease | None:
         """Lease up to ``capacity`` ids, sharing the generation fairly among ``alive``
-        evaluators (ceil(total / alive)), lowest ids first. None when nothing is free."""
+        evaluators (ceil(total / alive)), lowest ids first, until the timeout plus twice the
+        time they take at ``seconds_per_id`` (the evaluator's pace; at most
+        :data:`MAX_EXTENSION` timeouts more). None when nothing is free."""
         if not self.free:
             return None
         share = math.ceil((len(self.pending)) / max(1, alive))
         take = self.free[: max(1, min(capacity, share))]
         self.free = self.free[len(take):]
-        lease = Lease(self._new_id(), evaluator_id, take, now + self.timeout_s)
+        expected = 2.0 * max(0.0, seconds_per_id) * len(take)
+        deadline = now + self.timeout_s + min(expected, MAX_EXTENSION * self.timeout_s)
+        lease = Lease(self._new_id(), evaluator_id, take, deadline)
         self.leases[lease.lease_id] = self.granted[lease.lease_id] = lease
         return lease
 
@@ -88,3 +106,20 @@ class LeaseBook:
         self.pending.difference_update(fresh)
         self.free = [c for c in self.free if c in self.pending]
         return fresh
+
+
+class LeasePace:
+    """Seconds per candidate id of each evaluator, from its last accepted results: how long
+    its next lease will take. Bounded like the evaluator registry."""
+
+    def __init__(self, capacity: int = MAX_EVALUATORS) -> None:
+        self.capacity = capacity
+        self._seconds: dict[str, float] = {}
+
+    def observe(self, evaluator_id: str, ids: int, seconds: float) -> None:
+        if ids > 0 and math.isfinite(seconds) and seconds >= 0.0:
+            remember(self._seconds, evaluator_id, seconds / ids, self.capacity)
+
+    def seconds_per_id(self, evaluator_id: str) -> float:
+        """0 for an evaluator not measured yet (its lease gets the plain timeout)."""
+        return self._seconds.get(evaluator_id, 0.0)

@@ -23,7 +23,7 @@ from es_optimizer.run.generation import (
     admit,
     offer_work,
 )
-from es_optimizer.run.leases import LeaseBook
+from es_optimizer.run.leases import MAX_EXTENSION, LeaseBook, LeasePace
 from es_optimizer.run.post_eval import EpisodeResults, PostEvalSchedule, post_eval_conditions
 from es_optimizer.run.rate_limit import RateLimit
 from es_optimizer.run.refusals import Refusals
@@ -140,6 +140,26 @@ def test_lease_book_shares_fairly_and_reissues_what_expires():
     assert [lease.candidate_ids for lease in book.release_holder("c")] == [[3, 4]]
     assert book.free == [3, 4]
     assert book.expire(now=100.0) == [] and book.grant("a", 100, 1, 100.0).deadline == 110.0
+
+
+def test_a_lease_lasts_as_long_as_its_evaluator_needs_for_it():
+    """Two evaluators, 250 ids each at 0.44 s (Humanoid, full episodes): with the plain 60 s
+    timeout both leases expired at 60 s and the first evaluator done took the other's ids."""
+    pace = LeasePace()
+    assert pace.seconds_per_id("a") == 0.0  # unmeasured: the plain timeout
+    book = LeaseBook(list(range(500)), timeout_s=60.0)
+    first = book.grant("a", 250, 2, now=0.0, seconds_per_id=pace.seconds_per_id("a"))
+    assert first.deadline == 60.0
+    pace.observe("a", 250, 110.0)
+    pace.observe("b", 0, 5.0)  # no ids: nothing learnt
+    pace.observe("b", 3, float("nan"))  # an untrusted, meaningless claim: ignored
+    assert pace.seconds_per_id("a") == 0.44 and pace.seconds_per_id("b") == 0.0
+    lease = book.grant("b", 250, 2, now=1.0, seconds_per_id=pace.seconds_per_id("a"))
+    assert lease.deadline == 1.0 + 60.0 + 2 * 110.0
+    assert book.expire(now=120.0) == [first]  # the measured one is not re-issued mid-way
+    claimed = LeaseBook([0, 1], timeout_s=60.0).grant("liar", 2, 1, now=0.0,
+                                                      seconds_per_id=1e9)
+    assert claimed.deadline == 60.0 * (1 + MAX_EXTENSION)  # a claimed pace is capped
 
 
 def test_admission_stores_good_results_and_names_every_rejection(current):
