@@ -21,7 +21,8 @@ import numba
 
 _ROOT = Path(__file__).resolve().parent
 _NUMBA_SOURCES = (
-    "_jit.py", "normaliser.py", "streams.py", "policies", "cartpole", "swarm", "pybullet",
+    "_jit.py", "normaliser.py", "streams.py", "action_noise.py", "policies", "cartpole", "swarm",
+    "pybullet",
 )
 
 

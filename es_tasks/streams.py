@@ -95,8 +95,10 @@ def _words(value, out, n):
 
 
 @jit(cache=True)
-def _seeded_doubles(first, second, two, count, out):
-    """``default_rng([first, second] if two else first).random(count)`` into ``out[:count]``."""
+def _seeded_state(first, second, two):
+    """The PCG64 state (high, low, increment high, increment low) of ``default_rng([first,
+    second] if two else first)`` before its first draw: numpy's SeedSequence hashing and
+    ``pcg_setseq_128_srandom_r``."""
     entropy = np.zeros(4, np.uint64)
     n = _words(first, entropy, 0)
     if two:
@@ -131,9 +133,22 @@ def _seeded_doubles(first, second, two, count, out):
     carry = np.uint64(1) if s_lo_sum < s_lo else np.uint64(0)
     s_hi, s_lo = s_hi + seed_hi + carry, s_lo_sum
     s_hi, s_lo = _step(s_hi, s_lo, inc_hi, inc_lo)
+    return s_hi, s_lo, inc_hi, inc_lo
+
+
+@jit(cache=True)
+def _next_double(s_hi, s_lo, inc_hi, inc_lo):
+    """PCG64's next ``random()``: (the double, the state after it)."""
+    s_hi, s_lo = _step(s_hi, s_lo, inc_hi, inc_lo)
+    return np.float64(_output(s_hi, s_lo) >> np.uint64(11)) * _TO_DOUBLE, s_hi, s_lo
+
+
+@jit(cache=True)
+def _seeded_doubles(first, second, two, count, out):
+    """``default_rng([first, second] if two else first).random(count)`` into ``out[:count]``."""
+    s_hi, s_lo, inc_hi, inc_lo = _seeded_state(first, second, two)
     for i in range(count):
-        s_hi, s_lo = _step(s_hi, s_lo, inc_hi, inc_lo)
-        out[i] = np.float64(_output(s_hi, s_lo) >> np.uint64(11)) * _TO_DOUBLE
+        out[i], s_hi, s_lo = _next_double(s_hi, s_lo, inc_hi, inc_lo)
 
 
 @jit(cache=True)

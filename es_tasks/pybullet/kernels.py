@@ -55,7 +55,10 @@ REWARD_CODES = {
     rewards.humanoid_es_table3: 4,
     rewards.humanoid_es_feet_cost: 5,
 }
-PYTHON_REWARD = -1  # the reward is computed in Python from the terms (humanoid_es: NumPy trig)
+PYTHON_REWARD = -1  # the reward is computed in Python from the terms
+# humanoid_es ("text"): all but the heading cost here (into ep[EP_REWARD], not the total); the
+# heading needs NumPy's arctan2 (SIMD, not libm's), applied to the episode's angles at its end
+HEADING_REWARD = 6
 
 # layout of the float64 episode array ``ep``
 EP_INITIAL_Z, EP_POTENTIAL, EP_TOTAL, EP_STEPS, EP_TORSO_X, EP_TORSO_Y = range(6)
@@ -231,14 +234,16 @@ def observe(
     lower: np.ndarray, span: np.ndarray, feet_seen: np.ndarray, ep: np.ndarray,
     fused_dot: bool, fused_rot: bool, raw: np.ndarray, obs: np.ndarray,
 ) -> int:  # fmt: skip
-    """``BulletWalker._calc_state`` on the reads ``vals`` (joint positions [nj], speeds [nj],
-    link x [nl], link y [nl], torso position 3, roll-pitch-yaw 3, torso velocity 3).
+    """``BulletWalker._calc_state`` on the reads ``vals``: one flat tuple of floats, pybullet's
+    tuples unpacked as they come (the fewest Python operations per step): (position, speed)
+    of each of the ``nj`` joints, (x, y, z) of each of the ``nl`` links' centres of mass, the
+    torso's position, roll-pitch-yaw and velocity, then 1.0 or 0.0 for each foot on the floor.
 
     Writes the unclipped float32 values as doubles to ``raw``, the clipped observation to
     ``obs``, the torso (x, y), angle to target and distance to ``ep``; returns the number of
     joints at a limit.
     """
-    t = 2 * nj + 2 * nl  # start of the torso block
+    t = 2 * nj + 3 * nl  # start of the torso block
     px, py, pz = vals[t], vals[t + 1], vals[t + 2]
     roll, pitch, yaw = vals[t + 3], vals[t + 4], vals[t + 5]
     n_parts = nl + (1 if base_slot >= 0 else 0) + 1
@@ -249,7 +254,7 @@ def observe(
         if i == base_slot:
             xs[k], ys[k] = px, py
             k += 1
-        xs[k], ys[k] = vals[2 * nj + i], vals[2 * nj + nl + i]
+        xs[k], ys[k] = vals[2 * nj + 3 * i], vals[2 * nj + 3 * i + 1]
         k += 1
     if base_slot >= nl:
         xs[k], ys[k] = px, py
@@ -277,9 +282,9 @@ def observe(
     raw[7] = np.float32(pitch)
     at_limit = 0
     for j in range(nj):
-        p = np.float32(2 * (vals[j] - lower[j]) / span[j] - 1.0)
+        p = np.float32(2 * (vals[2 * j] - lower[j]) / span[j] - 1.0)
         raw[8 + 2 * j] = p
-        raw[9 + 2 * j] = np.float32(0.1 * vals[nj + j])
+        raw[9 + 2 * j] = np.float32(0.1 * vals[2 * j + 1])
         if abs(np.float64(p)) > LIMIT_F32:
             at_limit += 1
     for f in range(feet_seen.shape[0]):
@@ -321,6 +326,8 @@ def _reward(code: int, terms: np.ndarray, feet_now: np.ndarray, step: int) -> fl
         return progress + limit_cost
     if code == 3:  # ant_es
         return progress + 0.01 + (-0.01 * terms[T_MEAN_SQ]) + limit_cost
+    if code == HEADING_REWARD:  # humanoid_es before its last term, −0.1 · |heading|
+        return progress + 0.75 + (-10.0 * terms[T_EXCESS]) + limit_cost
     angle = terms[T_ANGLE]
     angle_cost = (angle * angle) * -0.1
     if code == 4:  # humanoid_es_table3
@@ -394,7 +401,8 @@ def step_terms(
     if reward_code != PYTHON_REWARD:
         reward = _reward(reward_code, terms, feet_now, step)
         ep[EP_REWARD] = reward
-        ep[EP_TOTAL] += reward
+        if reward_code != HEADING_REWARD:
+            ep[EP_TOTAL] += reward
     for f in range(feet_now.shape[0]):
         feet_seen[f] = feet_now[f]
     return fallen or not finite
@@ -429,22 +437,29 @@ def act(
 # layout of the int64 ``codes`` array of :func:`advance`
 (C_ALIVE, C_FALL, C_REWARD, C_TERMINATES, C_Z32, C_JOINTS, C_LINKS, C_BASE_SLOT, C_FUSED_DOT,
  C_FUSED_ROT, C_TANH, C_NORMALISED, C_SIZE) = range(13)  # fmt: skip
-# layout of the float64 ``consts`` array: floor (x, y), cost weights, normaliser clip
-K_FLOOR_X, K_FLOOR_Y, K_ELECTRICITY, K_STALL, K_LIMIT, K_CLIP, K_SIZE = range(7)
+# layout of the float64 ``consts`` array: floor (x, y), cost weights, normaliser clip, the
+# robot's fixed reference height (used where codes[C_Z32], i.e. the spec has one)
+K_FLOOR_X, K_FLOOR_Y, K_ELECTRICITY, K_STALL, K_LIMIT, K_CLIP, K_INITIAL_Z, K_SIZE = range(8)
 
 
 @jit()
 def advance(
     vals, consts: np.ndarray, codes: np.ndarray, geom: np.ndarray, feet: np.ndarray,
     ep: np.ndarray, scratch: np.ndarray, obs: np.ndarray, stats: np.ndarray,
-    norm: np.ndarray, noise: np.ndarray, ws: tuple, bs: tuple, sampled: bool, act_next: bool,
+    norm: np.ndarray, noise: np.ndarray, t: int, max_steps: int, ws: tuple, bs: tuple,
+    sampled: bool,
 ) -> bool:  # fmt: skip
-    """One control step after ``stepSimulation`` and the reads ``vals`` (see :func:`observe`):
-    observation, terms, reward, termination and (``act_next``, unless the episode ends) the
-    next action and torques. ``geom``: joint lower limits, ranges, torque scales [3, n];
-    ``feet``: contacts the observation sees, contacts after this step [2, feet];
-    ``scratch``: raw values [obs_dim], action [n], torques [n], terms, work [3 n];
-    ``stats``: observation sum, sum of squares; ``norm``: mean, std."""
+    """Control step ``t`` of an episode from the reads ``vals`` (see :func:`observe`): ``t``
+    = 0 is the reset (:meth:`BulletWalker.reset` after its physics: the episode arrays
+    cleared, the observation and potential), ``t`` > 0 the step after the ``t``-th
+    ``stepSimulation`` (observation, terms, reward, termination); then, if the episode goes on
+    (``t < max_steps``, not done), the action and torques of step ``t`` with the noise
+    ``noise[t % CHUNK]`` (a block of :meth:`ActionNoise.chunk`).
+
+    ``geom``: joint lower limits, ranges, torque scales [3, n]; ``feet``: contacts the
+    observation sees, contacts after this step [2, feet]; ``scratch``: raw values [obs_dim],
+    action [n], torques [n], terms, work [3 n]; ``stats``: observation sum, sum of squares;
+    ``norm``: mean, std."""
     n, d = geom.shape[1], obs.shape[0]
     raw = scratch[:d]
     action = scratch[d : d + n]
@@ -452,33 +467,32 @@ def advance(
     terms = scratch[d + 2 * n : d + 2 * n + T_SIZE]
     work = scratch[d + 2 * n + T_SIZE : d + 5 * n + T_SIZE]
     nj, nl = codes[C_JOINTS], codes[C_LINKS]
+    if t == 0:
+        feet[:] = 0.0
+        ep[:] = 0.0
+        # the spec's reference height, else the torso's height at reset (raw[0] is then 0)
+        ep[EP_INITIAL_Z] = consts[K_INITIAL_Z] if codes[C_Z32] != 0 else vals[2 * nj + 3 * nl + 2]
     at_limit = observe(
         vals, nj, nl, codes[C_BASE_SLOT], consts[K_FLOOR_X], consts[K_FLOOR_Y], geom[0],
         geom[1], feet[0], ep, codes[C_FUSED_DOT] != 0, codes[C_FUSED_ROT] != 0, raw, obs,
     )  # fmt: skip
-    pitch = vals[2 * nj + 2 * nl + 4]
-    done = step_terms(
-        at_limit, pitch, raw, obs, action, feet[0], feet[1], ep,
-        consts[K_ELECTRICITY : K_LIMIT + 1], codes, work, terms,
-    )  # fmt: skip
-    if act_next and not done:
+    done = False
+    if t == 0:
+        ep[EP_POTENTIAL] = -ep[EP_DIST] / DT
+        terms[T_AT_LIMIT] = at_limit
+    else:
+        torso = 2 * nj + 3 * nl
+        for f in range(feet.shape[1]):
+            feet[1, f] = vals[torso + 9 + f]
+        pitch = vals[torso + 4]
+        done = step_terms(
+            at_limit, pitch, raw, obs, action, feet[0], feet[1], ep,
+            consts[K_ELECTRICITY : K_LIMIT + 1], codes, work, terms,
+        )  # fmt: skip
+    if t < max_steps and not done:
         act(
             obs, sampled, stats[0], stats[1], codes[C_NORMALISED] != 0, norm[0], norm[1],
-            consts[K_CLIP], ws, bs, codes[C_TANH] != 0, noise, geom[2], action, torques,
+            consts[K_CLIP], ws, bs, codes[C_TANH] != 0, noise[t % noise.shape[0]], geom[2],
+            action, torques,
         )  # fmt: skip
     return done
-
-
-@jit()
-def first_action(
-    obs: np.ndarray, consts: np.ndarray, codes: np.ndarray, geom: np.ndarray,
-    scratch: np.ndarray, stats: np.ndarray, norm: np.ndarray, noise: np.ndarray, ws: tuple,
-    bs: tuple, sampled: bool,
-) -> None:  # fmt: skip
-    """The action and torques for the reset's observation ``obs`` (see :func:`advance`)."""
-    n, d = geom.shape[1], obs.shape[0]
-    act(
-        obs, sampled, stats[0], stats[1], codes[C_NORMALISED] != 0, norm[0], norm[1],
-        consts[K_CLIP], ws, bs, codes[C_TANH] != 0, noise, geom[2], scratch[d : d + n],
-        scratch[d + n : d + 2 * n],
-    )  # fmt: skip

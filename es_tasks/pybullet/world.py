@@ -33,6 +33,7 @@ import pybullet
 import pybullet_data
 
 from es_tasks.pybullet.robots import FallRule, RobotSpec
+from es_tasks.streams import _uniforms_of_seeds  # the kernel of seeded_uniforms
 
 TIMESTEP = 0.0165 / 4  # the stadium scene: 4 substeps of 4.125 ms per control step
 FRAME_SKIP = 4
@@ -168,6 +169,9 @@ class BulletWalker:
         self._floor_pos = pybullet.getBasePositionAndOrientation(self.floor, physicsClientId=cid)[0]
         self._torso_row = self._links.index(self.torso_link) if self.torso_link >= 0 else -1
         self._state_id = pybullet.saveState(physicsClientId=cid)
+        self._angle_range: float | None = None  # the arrays of _initial_angles
+        self._angle_seed = np.zeros(1, dtype=np.int64)
+        self._angles = np.zeros((1, len(self.joints)))
         self.feet_contact = np.zeros(len(spec.feet), dtype=np.float32)
         self._feet = [0.0] * len(spec.feet)  # the same contacts as Python floats
         self._raw: list[float] = []
@@ -226,22 +230,50 @@ class BulletWalker:
 
     def reset(self, seed: int, init_range: float = INIT_RANGE) -> np.ndarray:
         """Start an episode; return its first observation (float32)."""
+        self.restart(seed, init_range)
+        state = self._calc_state()
+        self.potential = -self._target_dist / DT
+        self.start_xy = self.torso_xy
+        return state
+
+    def restart(self, seed: int, init_range: float = INIT_RANGE) -> None:
+        """The physics of :meth:`reset` (saved state, initial joint angles, motors off) and
+        the episode's counters; the observation is left to the caller (reset, or the
+        compiled episode loop, which computes it with its step's kernel)."""
         cid, robot = self.client, self.robot
         pybullet.restoreState(self._state_id, physicsClientId=cid)
-        # one draw of n values gives the n scalar draws of the original, in joint order
-        angles = np.random.default_rng(int(seed)).uniform(-init_range, init_range,
-                                                          size=len(self.joints))
-        for joint, angle in zip(self.joints, angles.tolist(), strict=True):
-            pybullet.resetJointState(robot, joint, angle, 0, physicsClientId=cid)
+        # one draw of n values gives the n scalar draws of the original, in joint order:
+        # default_rng(seed).uniform(-init_range, init_range, n), without building the Generator
+        n, seed = len(self.joints), int(seed)
+        if 0 <= seed < 1 << 63:
+            angles = self._initial_angles(seed, init_range)
+        else:  # beyond streams' int64 seeds (numpy raises for a negative seed)
+            angles = np.random.default_rng(seed).uniform(-init_range, init_range, n).tolist()
+        # one call for all joints: the same state as n resetJointState calls (a joint's
+        # reset does not depend on the others'; test_pybullet_fast_paths.py compares)
+        pybullet.resetJointStatesMultiDof(
+            robot, self.joints, targetValues=[[a] for a in angles],
+            targetVelocities=[[0.0]] * n, physicsClientId=cid,
+        )  # fmt: skip
         self._disable_motors(self.joints)
         self.feet_contact = np.zeros(len(self.spec.feet), dtype=np.float32)
         self._feet = [0.0] * len(self.spec.feet)
         self.initial_z = self.spec.initial_z
         self.steps = 0
-        state = self._calc_state()
-        self.potential = -self._target_dist / DT
-        self.start_xy = self.torso_xy
-        return state
+
+    def _initial_angles(self, seed: int, init_range: float) -> list[float]:
+        """``default_rng(seed).uniform(-init_range, init_range, n)`` (seed < 2⁶³) by the
+        compiled stream of :mod:`es_tasks.streams`, on arrays kept between episodes: its
+        argument checks and conversions cost more than the draw, once per episode."""
+        if self._angle_range != init_range:
+            n = len(self.joints)
+            self._angle_low = np.full(n, -init_range)
+            # seeded_uniforms' span: high − low, computed as it computes it
+            self._angle_span = np.subtract(np.full(n, float(init_range)), self._angle_low)
+            self._angle_range = init_range
+        self._angle_seed[0] = seed
+        _uniforms_of_seeds(self._angle_seed, self._angle_low, self._angle_span, self._angles)
+        return self._angles[0].tolist()
 
     def distance_travelled(self) -> float:
         """Metres the torso has come closer to the target since reset."""

@@ -11,6 +11,7 @@ variant, both loops evaluate the same genomes, seeds, normaliser and noise, and 
 from __future__ import annotations
 
 import numpy as np
+import pybullet
 import pytest
 
 import es_tasks
@@ -19,6 +20,8 @@ from es_tasks.normaliser import RunningStats
 from es_tasks.policies import initial_genome, make_policy
 from es_tasks.pybullet import kernels
 from es_tasks.pybullet.episode import fused_policy
+from es_tasks.pybullet.robots import ROBOTS
+from es_tasks.pybullet.world import BulletWalker
 
 CASES = [
     ("Hopper", {}), ("Walker2d", {}), ("HalfCheetah", {}), ("Ant", {}), ("Humanoid", {}),
@@ -86,6 +89,16 @@ def test_fast_episodes_equal_the_python_loop(robot: str, options: dict) -> None:
         task.close()
 
 
+def test_the_humanoid_text_reward_finishes_its_headings_in_arrays_here() -> None:
+    """On this machine NumPy's trig gives the scalar numbers on arrays, so the Humanoid{}
+    case above compares the per-episode heading costs with the Python reward."""
+    task = es_tasks.make("pybullet/Humanoid")
+    try:
+        assert task._fast.codes[kernels.C_REWARD] == kernels.HEADING_REWARD
+    finally:
+        task.close()
+
+
 def test_world_after_a_fast_episode_steps_on_like_the_python_loop() -> None:
     """A step-by-step user (the Gymnasium env) resets first; still, the world's state after a
     fast episode is the one the Python loop leaves (distance, contacts, potential)."""
@@ -104,3 +117,44 @@ def test_world_after_a_fast_episode_steps_on_like_the_python_loop() -> None:
                          w.distance_travelled(), w.joints_at_limit))  # fmt: skip
         task.close()
     assert outcomes[0] == outcomes[1]
+
+
+def _reset_one_joint_at_a_time(world: BulletWalker, seed: int, init_range: float) -> None:
+    """The reset as the original env does it: numpy's draws, one resetJointState per joint."""
+    cid = world.client
+    pybullet.restoreState(world._state_id, physicsClientId=cid)
+    angles = np.random.default_rng(seed).uniform(-init_range, init_range, len(world.joints))
+    for joint, angle in zip(world.joints, angles.tolist(), strict=True):
+        pybullet.resetJointState(world.robot, joint, angle, 0, physicsClientId=cid)
+    world._disable_motors(world.joints)
+
+
+def _trajectory(world: BulletWalker, actions: np.ndarray) -> list:
+    cid, robot = world.client, world.robot
+    states = []
+    for action in actions:
+        states.append((pybullet.getJointStates(robot, world.joints, physicsClientId=cid),
+                       pybullet.getLinkStates(robot, world._links, computeLinkVelocity=1,
+                                              physicsClientId=cid),
+                       pybullet.getBasePositionAndOrientation(robot, physicsClientId=cid),
+                       pybullet.getBaseVelocity(robot, physicsClientId=cid)))  # fmt: skip
+        world.apply(action)
+        pybullet.stepSimulation(physicsClientId=cid)
+    return states
+
+
+@pytest.mark.parametrize("robot", ["Hopper", "Walker2d", "HalfCheetah", "Ant", "Humanoid"])
+def test_restart_is_the_one_joint_at_a_time_reset(robot: str) -> None:
+    """BulletWalker.restart draws the angles without a Generator and resets all joints in one
+    call: the same state, and the same physics after it, as the original's per-joint reset
+    (seeds beyond int64 included, which take numpy's path)."""
+    world = BulletWalker(ROBOTS[robot])
+    try:
+        actions = np.random.default_rng(5).uniform(-1, 1, (12, len(world.joints)))
+        for seed, init_range in [(3, 0.1), (2**63 - 1, 0.03), (2**64 + 7, 0.1), (0, 0.0)]:
+            world.restart(seed, init_range)
+            fast = _trajectory(world, actions)
+            _reset_one_joint_at_a_time(world, seed, init_range)
+            assert fast == _trajectory(world, actions), (seed, init_range)
+    finally:
+        world.close()
