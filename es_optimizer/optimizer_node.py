@@ -205,7 +205,7 @@ class OptimizerNode(Node):
         resp.accepted, resp.reason = verdict.accepted, verdict.reason
         if verdict.accepted:
             self.pace.observe(req.evaluator_id, len(req.candidate_ids), req.eval_seconds)
-        if not verdict.accepted:
+        else:
             self.get_logger().warning(f"rejected results from {req.evaluator_id} (generation "
                                       f"{req.generation}, lease {req.lease_id}): {verdict.reason}")
         return resp

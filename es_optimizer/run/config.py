@@ -257,7 +257,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         wait_for_recorder=bool(values["wait_for_recorder"]),
         recorder_timeout_s=float(values["recorder_timeout_s"]),
         sigma=values.get("sigma"),
-        pipeline_depth=int(values.get("pipeline_depth", 1)),
+        pipeline_depth=int(values["pipeline_depth"]),
     )
     for name in ("popsize", "total_steps", "episodes", "max_steps"):
         _positive(name, getattr(config, name))
