@@ -30,7 +30,7 @@ from pathlib import Path
 import yaml
 
 import es_tasks
-from es_optimizer.run.records import make_run_id
+from es_optimizer.run.records import claim_run_id
 
 STOP_GRACE_S = 15.0
 
@@ -313,12 +313,15 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"es-evolve: {exc.args[0]}") from exc
     runs_dir = Path(overrides.get("runs_dir", params.get("runs_dir", "runs")))
     run_id = overrides.get("run_id", params.get("run_id", ""))
-    if not run_id:
-        run_id = make_run_id(args.params.stem, overrides.get("seed", params.get("seed", 1)))
+    if run_id:  # a refused start removes only what this attempt made
+        created = not (runs_dir / run_id).exists()
+    else:
+        run_id = claim_run_id(runs_dir, args.params.stem,
+                              overrides.get("seed", params.get("seed", 1)))
         overrides["run_id"] = run_id
+        created = True
     run_dir = runs_dir / run_id
     logs = run_dir / "logs"
-    created = not run_dir.exists()  # a refused start removes only what this attempt made
     logs.mkdir(parents=True, exist_ok=True)
     hint = resume_hint(args.params, args.overrides, run_id)
     env = run_environment(args.network)

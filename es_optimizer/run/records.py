@@ -5,14 +5,17 @@ the bag reader reads back and the reports print.
   ``GenerationStats`` message (a test holds the two to the same set of names, so nothing is
   trimmed silently on the way to the bag);
 - :class:`BestPolicy`: a post-evaluated policy with everything a controller needs;
-- :func:`make_run_id`: the one way a run directory gets its name.
+- :func:`make_run_id`: the one way a run directory gets its name (:func:`claim_run_id`: one
+  no other run has).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import itertools
 import math
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -135,6 +138,24 @@ def make_run_id(label: str, seed: int, now: _dt.datetime | None = None) -> str:
     person started the run (``ant``), else the task and algorithm (``ant-openai_es``)."""
     stamp = (now or _dt.datetime.now()).strftime("%Y%m%d-%H%M%S")
     return f"{label}-s{seed}-{stamp}"
+
+
+def claim_run_id(runs_dir: Path, label: str, seed: int,
+                 now: _dt.datetime | None = None) -> str:
+    """:func:`make_run_id`, with ``-2``, ``-3``, … appended while ``runs_dir`` already has that
+    run: the id's stamp counts seconds, and two runs of one params file and seed started within
+    the same second (a script, a test) wrote into one directory and one bag. The directory is
+    made here, atomically, so concurrent callers get different ids."""
+    base = make_run_id(label, seed, now)
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    for count in itertools.count(1):
+        run_id = base if count == 1 else f"{base}-{count}"
+        try:
+            (runs_dir / run_id).mkdir()
+        except FileExistsError:
+            continue
+        return run_id
+    raise AssertionError("unreachable")
 
 
 @dataclass(frozen=True)
