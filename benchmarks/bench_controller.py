@@ -47,7 +47,8 @@ import sys, rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from es_evaluators.controller_node import SENSOR_QOS
-rclpy.init()
+from es_optimizer.ros import dds
+dds.init()
 node = Node("echo")
 pub = node.create_publisher(Float64MultiArray, "/bench/command", SENSOR_QOS)
 node.create_subscription(Float64MultiArray, "/bench/state", pub.publish, SENSOR_QOS)
@@ -115,13 +116,13 @@ def round_trips(command: list[str], observations: np.ndarray, repeats: int,
     from std_msgs.msg import Float64MultiArray
 
     from es_evaluators.controller_node import SENSOR_QOS
-    from es_optimizer.ros import spinning
+    from es_optimizer.ros import dds, spinning
     from es_optimizer.ros.convert import packed
 
     proc = subprocess.Popen(command, env=env, cwd=REPO, stdout=subprocess.DEVNULL,
                             stderr=subprocess.STDOUT)
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    dds.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
     node = Node("bench_robot", context=context)
     got: list[float] = []
     node.create_subscription(Float64MultiArray, "/bench/command",

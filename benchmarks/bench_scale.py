@@ -188,7 +188,7 @@ def run_case(setting: Setting, evaluators: int, generations: int, processes: int
     from rclpy.signals import SignalHandlerOptions
 
     from es_interfaces.msg import GenerationStats
-    from es_optimizer.ros import names
+    from es_optimizer.ros import dds, names
     from es_optimizer.ros.qos import STREAM
 
     cores = sorted(os.sched_getaffinity(0))
@@ -233,7 +233,7 @@ def run_case(setting: Setting, evaluators: int, generations: int, processes: int
     rows: list[dict] = []
     pids = [p.pid for p, _ in pools]
     context = Context()
-    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    dds.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     monitor = rclpy.create_node("bench_scale_monitor", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(monitor)

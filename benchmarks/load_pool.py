@@ -6,10 +6,9 @@ hundreds of evaluators. Each node is a real :class:`~es_evaluators.evaluator_nod
 with its own executor (:func:`es_optimizer.ros.spinning.executor_of`) and its own thread
 running the evaluators' own loop, ``pull_once``; the process shares one DDS participant.
 
-``EvaluatorNode`` takes no node name — it names itself ``<family>_evaluator_<host>_<pid>``, the
-same for every node of a process, which would make them one evaluator to the optimizer — so
-this runner gives each node a numbered name by replacing the module's ``default_node_name``
-while it builds them (the change the node should get instead: a ``node_name`` argument).
+An ``EvaluatorNode`` names itself ``<family>_evaluator_<host>_<pid>`` by default, the same for
+every node of a process, which would make them one evaluator to the optimizer; this runner
+numbers them.
 
 Each node notes when it asked for work and whether it got a lease; on SIGINT or SIGTERM the
 process stops its nodes and writes those events to ``--events`` (``.npz``: ``time`` in
@@ -43,23 +42,19 @@ import rclpy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from es_evaluators import evaluator_node  # noqa: E402
-from es_optimizer.ros import services  # noqa: E402
+from es_optimizer.ros import dds, services  # noqa: E402
 
 FAMILY = "load"
 
 
 def numbered_nodes(count: int) -> list[evaluator_node.EvaluatorNode]:
-    """``count`` evaluator nodes named ``…_<pid>_<i>`` (see the module doc)."""
-    default = evaluator_node.default_node_name
-    nodes = []
-    try:
-        for index in range(count):
-            evaluator_node.default_node_name = (
-                lambda family, i=index: f"{default(family)}_{i}")
-            nodes.append(evaluator_node.EvaluatorNode([FAMILY]))
-    finally:
-        evaluator_node.default_node_name = default
-    return nodes
+    """``count`` evaluator nodes named ``…_<pid>_<i>``, without the endpoints a load generator
+    does not need: rclpy's six parameter services and the /rosout publisher per node are a
+    dozen endpoints that every participant of the domain must discover (at 128 nodes, more
+    than 1,500), which a real evaluator, one per process and core, can afford."""
+    return [evaluator_node.EvaluatorNode(
+        [FAMILY], f"{evaluator_node.default_node_name(FAMILY)}_{index}",
+        start_parameter_services=False, enable_rosout=False) for index in range(count)]
 
 
 def serve(node: evaluator_node.EvaluatorNode, stop: threading.Event,
@@ -92,7 +87,7 @@ def main() -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    dds.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     nodes = numbered_nodes(args.nodes)
     events: list[list[tuple[float, int]]] = [[] for _ in nodes]
     threads = [threading.Thread(target=serve, args=(node, stop, mine), daemon=True)

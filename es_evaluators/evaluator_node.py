@@ -28,9 +28,9 @@ from rclpy.node import Node
 from es_interfaces.msg import EvaluatorStatus, Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from es_optimizer.algorithms.noise import get_table
-from es_optimizer.ros import convert, names, services, spinning
+from es_optimizer.ros import convert, dds, names, services, spinning
 from es_optimizer.ros.params import ParamSpec, declare_parameters
-from es_optimizer.ros.qos import HEARTBEAT, LATCHED_READER
+from es_optimizer.ros.qos import HEARTBEAT, LATCHED_READER, SERVICE
 from es_optimizer.ros.signing import Signer, new_nonce
 from es_optimizer.run.refusals import Refusals
 from es_optimizer.run.work import GenerationWork, evaluate, task_for
@@ -60,9 +60,13 @@ def default_node_name(family: str) -> str:
 
 
 class EvaluatorNode(Node):
-    def __init__(self, families: list[str]) -> None:
-        super().__init__(default_node_name(families[0]),
-                         automatically_declare_parameters_from_overrides=True)
+    def __init__(self, families: list[str], node_name: str | None = None,
+                 **node_options: Any) -> None:
+        """``node_name`` defaults to :func:`default_node_name`, unique per process; several
+        evaluators in one process need names of their own. ``node_options`` go to rclpy's
+        Node (e.g. ``start_parameter_services=False`` where hundreds share a machine)."""
+        super().__init__(node_name or default_node_name(families[0]),
+                         automatically_declare_parameters_from_overrides=True, **node_options)
         params = declare_parameters(self, PARAMETERS)
         self.families = families
         self.capacity = params["capacity"] or UNLIMITED
@@ -85,7 +89,7 @@ class EvaluatorNode(Node):
         self._busy_steps, self._busy_seconds = 0, 0.0
         self.create_subscription(Generation, names.GENERATION, self.on_generation,
                                  LATCHED_READER)
-        self.create_service(Evaluate, "~/evaluate", self.on_evaluate)
+        self.create_service(Evaluate, "~/evaluate", self.on_evaluate, qos_profile=SERVICE)
         self.status_pub = self.create_publisher(EvaluatorStatus, names.EVALUATOR_STATUS,
                                                 HEARTBEAT)
         self._stop = threading.Event()
@@ -169,8 +173,10 @@ class EvaluatorNode(Node):
     def services_of(self, run_id: str) -> tuple[Any, Any]:
         if run_id not in self.run_clients:
             self.run_clients[run_id] = (
-                self.create_client(RequestWork, names.request_work_service(run_id)),
-                self.create_client(SubmitResults, names.submit_results_service(run_id)))
+                self.create_client(RequestWork, names.request_work_service(run_id),
+                                   qos_profile=SERVICE),
+                self.create_client(SubmitResults, names.submit_results_service(run_id),
+                                   qos_profile=SERVICE))
         return self.run_clients[run_id]
 
     def pull_once(self) -> bool:
@@ -311,7 +317,7 @@ class EvaluatorNode(Node):
 
 def run(families: list[str], argv: list[str] | None = None) -> int:
     """Entry point of every evaluator executable."""
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    dds.init(args=argv if argv is not None else sys.argv)
     node = None
     try:
         node = EvaluatorNode(families)

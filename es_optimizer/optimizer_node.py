@@ -27,9 +27,9 @@ from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, FinalTest, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.ros import convert, names, spinning
+from es_optimizer.ros import convert, dds, names, spinning
 from es_optimizer.ros.params import ParameterError, declare_parameters
-from es_optimizer.ros.qos import HEARTBEAT, LATCHED, RECENT, STREAM
+from es_optimizer.ros.qos import HEARTBEAT, LATCHED, RECENT, SERVICE, STREAM
 from es_optimizer.ros.recorder_link import RecorderLink
 from es_optimizer.ros.signing import SecretError, Signer, new_nonce
 from es_optimizer.run.config import PARAMETERS, ConfigError, configure
@@ -41,6 +41,7 @@ from es_optimizer.run.pipeline import Concluded, Pipeline
 from es_optimizer.run.post_eval import (
     EpisodeResults,
     PostEvalSchedule,
+    Unanswered,
     final_test_conditions,
     final_test_record,
     post_eval_conditions,
@@ -57,6 +58,8 @@ from es_tasks.base import EvalConditions
 
 #: How stale the list of evaluators alive may be (heartbeats come about once a second).
 ALIVE_EVERY_S = 0.05
+#: Lease timeouts an evaluator that let a post-evaluation chunk expire gets no other chunk.
+UNANSWERED_HOLD = 10
 
 _STATUS = {"work": RequestWork.Response.STATUS_WORK, "wait": RequestWork.Response.STATUS_WAIT,
            "done": RequestWork.Response.STATUS_DONE,
@@ -93,6 +96,7 @@ class OptimizerNode(Node):
         self.current: GenerationInProgress | None = None
         self.finished = False
         self.evaluate_clients: dict[str, Any] = {}
+        self.unanswered = Unanswered(UNANSWERED_HOLD * self.config.lease_timeout_s)
         self.signer = Signer.from_environment()
         self.refusals = Refusals()
         self.request_rate = RateLimit()
@@ -106,9 +110,9 @@ class OptimizerNode(Node):
                                     names.STATS: (self.pub_stats, GenerationStats),
                                     names.BEST: (self.pub_best, Policy)}
         self.create_service(RequestWork, names.request_work_service(run_id),
-                            self.on_request_work)
+                            self.on_request_work, qos_profile=SERVICE)
         self.create_service(SubmitResults, names.submit_results_service(run_id),
-                            self.on_submit_results)
+                            self.on_submit_results, qos_profile=SERVICE)
         self.create_subscription(EvaluatorStatus, names.EVALUATOR_STATUS, self.on_status,
                                  HEARTBEAT)
         self.recorder: RecorderLink | None = None
@@ -233,7 +237,8 @@ class OptimizerNode(Node):
 
     def _client(self, name: str) -> Any:
         if name not in self.evaluate_clients:
-            self.evaluate_clients[name] = self.create_client(Evaluate, f"{name}/evaluate")
+            self.evaluate_clients[name] = self.create_client(Evaluate, f"{name}/evaluate",
+                                                              qos_profile=SERVICE)
         return self.evaluate_clients[name]
 
     def spread(self, conditions: EvalConditions, genome: Any) -> SpreadEvaluation:
@@ -274,7 +279,9 @@ class OptimizerNode(Node):
         left to lease, only those holding a lease: the chunk waits in their queue and runs
         when they submit, which fills the gap at the next generation boundary instead of
         delaying this generation's candidates."""
-        ready = [e for e in self.ready_evaluators() if e not in busy]
+        ready = self.unanswered.available(
+            [e for e in self.ready_evaluators() if e not in busy], self.alive(),
+            time.monotonic())
         current = self.current
         if current is None or not current.leases.free:
             return ready
@@ -424,10 +431,13 @@ class SpreadEvaluation:
             if self.futures[chunk][0].done():
                 future, nonce = self.futures.pop(chunk)
                 node.take_evaluation(schedule, chunk, name, future.result(), nonce)
-        for chunk, name in schedule.lost(time.monotonic(), node.alive()):
+        now = time.monotonic()
+        for chunk, name in schedule.lost(now, node.alive()):
             node._client(name).remove_pending_request(self.futures.pop(chunk)[0])
-            node.get_logger().warning(f"{name} did not answer an evaluation request; "
-                                      f"re-sending its episodes")
+            node.unanswered.note(name, now)
+            node.get_logger().warning(
+                f"{name} did not answer an evaluation request; re-sending its episodes (it "
+                f"gets no other for {node.unanswered.hold_s:g} s while others are alive)")
 
 
 def node_class() -> type[OptimizerNode]:
@@ -442,7 +452,7 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         try:
-            rclpy.init(args=argv if argv is not None else sys.argv)
+            dds.init(args=argv if argv is not None else sys.argv)
         except RCLError as exc:  # e.g. a --params-file rcl cannot parse
             raise ConfigError(f"cannot start: {str(exc).splitlines()[0]}") from exc
         node = node_class()()

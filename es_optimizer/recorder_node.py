@@ -43,7 +43,7 @@ from es_interfaces.msg import (
 )
 from es_optimizer.bag.pieces import PLUGINS
 from es_optimizer.bag.recording import BEST, FINAL, GENERATION, STATS, STATUS, Recording
-from es_optimizer.ros import names
+from es_optimizer.ros import dds, names
 from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, RECENT, STREAM
 from es_optimizer.ros.signing import SecretError, Signer
@@ -166,7 +166,7 @@ class RecorderNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv if argv is None else ["recorder", *argv]
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    dds.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, _frame: stop.append(number))

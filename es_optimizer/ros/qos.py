@@ -41,3 +41,14 @@ HEARTBEAT = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+#: Every es service (request_work, submit_results, ~/evaluate) and its clients. rclpy's
+#: default keeps ten samples. When dozens of evaluators ask at once, the service's reader
+#: dropped the oldest requests before the node took them; and since every reply reaches every
+#: client of a service on rmw_fastrtps (docs/scaling.md), a client's reader could lose its own
+#: reply among ten others'. Each loser waited for its re-send (2 s): the double pole at 32
+#: evaluators took 3.99 s a generation, 0.71 s with this depth. Requests and replies are small
+#: (but a post-evaluation's genome); keep more than any pool of evaluators sends at once.
+SERVICE = QoSProfile(depth=1024, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)

@@ -16,6 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from es_optimizer.ros import dds
 from es_optimizer.run.parameters import ParameterError
 
 #: Longest single wait of spin_until, so that a condition no callback signals (the graph: a
@@ -57,7 +58,7 @@ def spin_until(node: Node, seconds: float, done: Callable[[], bool] = lambda: Fa
 def serve(make_node: Callable[[], Node], program: str, argv: list[str] | None = None) -> int:
     """Run a callback-driven node until shutdown: the ``main`` of the controller and the sim
     bridge. A bad parameter is one line on stderr and exit 2; Ctrl-C is a clean exit 0."""
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    dds.init(args=argv if argv is not None else sys.argv)
     node = None
     try:
         node = make_node()

@@ -145,6 +145,31 @@ class PostEvalSchedule:
         return EpisodeResults.concatenate([self.done[i] for i in range(len(self.chunks))])
 
 
+class Unanswered:
+    """Evaluators that let a post-evaluation request expire, set aside for ``hold_s``.
+
+    An evaluator can keep its heartbeats going and never answer ~/evaluate (stuck in a call,
+    a reply path DDS lost, or hostile); without this, every generation sent it a chunk and
+    waited a whole lease timeout for the re-send (seen in the fault suite after five optimizer
+    kills: 3 s a generation for a minute). Leases are unaffected: they expire on their own.
+    """
+
+    def __init__(self, hold_s: float) -> None:
+        self.hold_s = hold_s
+        self._until: dict[str, float] = {}
+
+    def note(self, name: str, now: float) -> None:
+        self._until[name] = now + self.hold_s
+
+    def available(self, takers: list[str], alive: list[str], now: float) -> list[str]:
+        """``takers`` without the evaluators set aside, unless every one alive is: then a
+        chunk had better wait on one of them than on nobody."""
+        self._until = {n: t for n, t in self._until.items() if t > now}
+        if all(name in self._until for name in alive):
+            return takers
+        return [name for name in takers if name not in self._until]
+
+
 def final_test_record(best: BestPolicy, protocol: str, conditions: EvalConditions,
                       result: EpisodeResults, stamp: float) -> FinalTest:
     """The record of ``best`` tested under ``conditions`` with ``result``."""

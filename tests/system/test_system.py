@@ -266,6 +266,49 @@ def test_a_second_optimizer_of_the_same_run_refuses_to_start(tmp_path, reference
     assert (system.runs / "dup/final_test.yaml").is_file()
 
 
+def test_forty_evaluators_asking_at_once_are_all_answered_without_a_resend(tmp_path):
+    """Forty requests for work reach the run's service at the same moment, each sent once: the
+    service keeps every one until the node takes it (rclpy's default queue of ten dropped most
+    of them, and each dropped evaluator waited for its own re-send)."""
+    system = System(tmp_path, isolated_ros_env())
+    params = params_file(tmp_path / "p.yaml", **SHORT_RUN, run_id="burst",
+                         runs_dir=str(system.runs))
+    try:
+        opt = system.optimizer(params)
+        system.wait_for(opt, "no 'cartpole' evaluator is alive")
+        burst = system.start_script(REPO / "tests/peers/burst.py", "burst", "40", "20",
+                                    name="burst")
+        assert system.finish(burst, timeout=120) == 0, system.log(burst)
+    finally:
+        system.stop_all()
+    stats = json.loads(system.log(burst).strip().splitlines()[-1])
+    assert stats == {"sent": 40, "answered": 40}, stats
+
+
+def test_an_evaluator_that_never_answers_costs_one_lease_timeout_not_one_a_generation(
+        tmp_path):
+    """A peer heartbeats as a cartpole evaluator and never answers ~/evaluate. A
+    post-evaluation chunk sent to it expires (3 s here) and goes to the real evaluator; after
+    that it gets no chunk for ten lease timeouts while another evaluator is alive. Before, each
+    of the 20 generations lost one chunk to it and waited 3 s."""
+    system = System(tmp_path, isolated_ros_env())
+    params = params_file(tmp_path / "p.yaml", **{**RECORDED_RUN, "max_generations": 20},
+                         run_id="mute", runs_dir=str(system.runs))
+    try:
+        mute = system.start_script(REPO / "tests/peers/mute_evaluator.py", name="mute")
+        system.wait_for(mute, "mute evaluator up")
+        system.recorder()
+        opt = system.optimizer(params)
+        system.evaluator(0)
+        assert system.finish(opt) == 0, system.log(opt)
+    finally:
+        system.stop_all()
+    assert read_run(system.runs / "mute/bag").generations == list(range(20))
+    unanswered = [line for line in system.log(opt).splitlines()
+                  if "/mute_evaluator did not answer" in line]
+    assert 1 <= len(unanswered) <= 2, unanswered
+
+
 def test_a_flood_of_requests_and_ghost_heartbeats_neither_floods_the_log_nor_the_run(
         tmp_path, reference):
     """A peer asks for work as fast as it is answered, under one id, and sends heartbeats

@@ -339,3 +339,33 @@ def test_a_resent_work_request_gets_its_first_answer_again():
     assert answered.get("e2", 0) is None  # nonce 0 is no nonce: never matched
     answered.keep("e3", 1, "c")
     assert answered.get("e1", 7) is None and answered.get("e3", 1) == "c"  # bounded
+
+
+def test_runs_started_in_the_same_second_get_ids_of_their_own(tmp_path):
+    """Two es-evolve runs of one params file and seed started within a second wrote into one
+    directory and one bag: each now claims its own, atomically."""
+    import datetime
+    from concurrent.futures import ThreadPoolExecutor
+
+    from es_optimizer.run.records import claim_run_id
+
+    moment = datetime.datetime(2026, 12, 15, 21, 41, 35)
+    first = claim_run_id(tmp_path, "hopper_bullet", 1, moment)
+    second = claim_run_id(tmp_path, "hopper_bullet", 1, moment)
+    assert first == "hopper_bullet-s1-20261215-214135"
+    assert second == "hopper_bullet-s1-20261215-214135-2"
+    with ThreadPoolExecutor(8) as pool:
+        ids = list(pool.map(lambda _: claim_run_id(tmp_path, "ant", 3, moment), range(8)))
+    assert len(set(ids)) == 8 and all((tmp_path / i).is_dir() for i in ids)
+
+
+def test_an_evaluator_that_let_a_chunk_expire_is_set_aside_while_others_are_alive():
+    from es_optimizer.run.post_eval import Unanswered
+
+    unanswered = Unanswered(hold_s=30.0)
+    unanswered.note("/mute", now=100.0)
+    assert unanswered.available(["/mute", "/real"], ["/mute", "/real"], 101.0) == ["/real"]
+    assert unanswered.available(["/mute"], ["/mute", "/real"], 101.0) == []  # /real is busy
+    assert unanswered.available(["/mute"], ["/mute"], 101.0) == ["/mute"]  # no one else
+    assert unanswered.available(["/mute", "/real"], ["/mute", "/real"], 131.0) == [
+        "/mute", "/real"]  # the hold is over

@@ -1,0 +1,42 @@
+"""Start ROS 2 with es_ros2's Fast DDS profile (``fastdds_profile.xml`` beside this module).
+
+Fast DDS repairs a lost sample only after the writer's next periodic heartbeat, 3 s by default.
+Large es messages (a generation's centre to every evaluator, post-evaluation genomes to ten at
+once) lose fragments routinely on one machine and on a LAN, and every loss stalled a generation
+by 3 s (docs/scaling.md, "Lost samples and heartbeats"). The profile makes it 0.1 s. Fast DDS
+reads the profile file named by an environment variable when DDS starts, so every es process
+calls :func:`init` instead of ``rclpy.init``. A profile of the user's own (either variable set)
+is left in charge: it must then set the heartbeat period itself (docs/scaling.md shows how).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import MutableMapping
+from pathlib import Path
+from typing import Any
+
+import rclpy
+
+PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+#: The variables Fast DDS 2 (Jazzy's) and Fast DDS 3 read the default profile file from.
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def use_profile(environ: MutableMapping[str, str] = os.environ) -> Path | None:
+    """Name es_ros2's profile in ``environ`` unless one of the user's is named there; return
+    the profile file Fast DDS will read (None: Fast DDS's defaults, where an install lost the
+    file). Child processes inherit the choice."""
+    for name in PROFILE_VARIABLES:
+        if environ.get(name):
+            return Path(environ[name])
+    if not PROFILE.is_file():
+        return None
+    environ[PROFILE_VARIABLES[0]] = str(PROFILE)
+    return PROFILE
+
+
+def init(**kwargs: Any) -> None:
+    """``rclpy.init(**kwargs)`` with the profile chosen first (:func:`use_profile`)."""
+    use_profile()
+    rclpy.init(**kwargs)
