@@ -10,7 +10,10 @@ For each evaluator count and problem it runs a few generations of the real optim
 separate processes, real DDS on localhost, a random ROS_DOMAIN_ID, no recorder) and reports,
 over the generations after the first ``WARM_UP``:
 
-- the generation period (stats stamp to stats stamp: everything, checkpoint included);
+- the generation period: the mean of the optimizer's ``generation_wall_s``, a generation's
+  start to the next one's, which means the same at every ``pipeline_depth`` (the statistics'
+  stamps are shown beside it: at depth > 1 they bunch up, several post-evaluations finishing
+  at once);
 - two ideals: the work divided evenly, W / N (W: every candidate's and post-evaluation
   episode's sleep), and the schedule's own critical path (the largest first-round lease, as the
   real ``LeaseBook`` grants them, plus the largest post-evaluation chunk, as the real
@@ -308,8 +311,8 @@ class Point:
 
     evaluators: int
     generations: int
-    period_s: float  # stats stamp to stats stamp
-    optimizer_wall_s: float  # the optimizer's own generation_wall_s (checkpoint excluded)
+    period_s: float  # generation_wall_s: a generation's start to the next one's, any depth
+    stats_period_s: float  # stats stamp to stats stamp (at pipeline_depth > 1 they bunch up)
     even_s: float  # W / N
     schedule_s: float  # critical path of the lease protocol
     optimizer_cpu_s: float  # per generation
@@ -353,8 +356,9 @@ def point_of(setting: Setting, m: Measured) -> Point | None:
     leases = float(m.events[inside, 1].sum())
     schedule, _, chunks = setting.schedule(m.evaluators)
     return Point(
-        evaluators=m.evaluators, generations=gens, period_s=span / gens,
-        optimizer_wall_s=float(np.mean([r["wall_s"] for r in rows[WARM_UP:]])),
+        evaluators=m.evaluators, generations=gens,
+        period_s=float(np.mean([r["wall_s"] for r in rows[warm_up:]])),
+        stats_period_s=span / gens,
         even_s=setting.work_s / m.evaluators, schedule_s=schedule,
         optimizer_cpu_s=(last["optimizer_cpu"] - first["optimizer_cpu"]) / gens,
         pool_cpu_per_s=(last["pool_cpu"] - first["pool_cpu"]) / (last["received"]
@@ -397,11 +401,11 @@ def report(name: str, setting: Setting, points: list[Point]) -> None:
           f"{setting.task.steps_per_episode(c.max_steps)} steps, post-eval "
           f"{c.post_eval_episodes} episodes; {setting.candidate_s:.4g} s per candidate, "
           f"W = {setting.work_s:.4g} evaluator-s per generation)")
-    print(f"{'N':>5} {'gens':>4} {'period':>8} {'opt wall':>8} {'W/N':>8} {'sched':>8} "
+    print(f"{'N':>5} {'gens':>4} {'period':>8} {'stats':>8} {'W/N':>8} {'sched':>8} "
           f"{'ovh %':>6} {'>sch %':>6} {'optCPU':>7} {'opt %':>6} {'evCPU/s':>7} "
           f"{'leases/s':>8} {'calls/s':>8} {'leases':>6} {'refused':>7}")
     for p in points:
-        print(f"{p.evaluators:5d} {p.generations:4d} {p.period_s:8.3f} {p.optimizer_wall_s:8.3f} "
+        print(f"{p.evaluators:5d} {p.generations:4d} {p.period_s:8.3f} {p.stats_period_s:8.3f} "
               f"{p.even_s:8.3f} {p.schedule_s:8.3f} {100 * p.overhead:6.1f} "
               f"{100 * p.beyond_schedule:6.1f} {p.optimizer_cpu_s:7.3f} "
               f"{100 * p.optimizer_share:6.1f} {p.pool_cpu_per_s:7.2f} "
