@@ -1,6 +1,7 @@
 """A test peer that looks like a live cartpole evaluator and never answers: heartbeats every
 0.2 s and an advertised ~/evaluate, but its node is never spun, so no request is ever taken.
-It asks for no leases. Runs until killed."""
+It asks for no leases. Prints "mute evaluator heard" once a reader of the heartbeats (the
+optimizer) has matched, and runs until killed."""
 
 from __future__ import annotations
 
@@ -26,9 +27,12 @@ def main() -> None:
     status = EvaluatorStatus(evaluator_id=node.get_fully_qualified_name(),
                              hostname=socket.gethostname(), pid=os.getpid(),
                              families=["cartpole"], capacity=1, state="idle")
-    print("mute evaluator up", flush=True)
+    heard = False
     while rclpy.ok():
         beats.publish(status)
+        if not heard and beats.get_subscription_count() > 0:
+            heard = True
+            print("mute evaluator heard", flush=True)
         time.sleep(0.2)
 
 

@@ -292,18 +292,18 @@ def test_an_evaluator_that_never_answers_costs_one_lease_timeout_not_one_a_gener
     that it gets no chunk for ten lease timeouts while another evaluator is alive. Before, each
     of the 20 generations lost one chunk to it and waited 3 s."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **{**RECORDED_RUN, "max_generations": 20},
+    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 20},
                          run_id="mute", runs_dir=str(system.runs))
     try:
-        mute = system.start_script(REPO / "tests/peers/mute_evaluator.py", name="mute")
-        system.wait_for(mute, "mute evaluator up")
-        system.recorder()
         opt = system.optimizer(params)
+        system.wait_for(opt, "no 'cartpole' evaluator is alive")
+        mute = system.start_script(REPO / "tests/peers/mute_evaluator.py", name="mute")
+        system.wait_for(mute, "mute evaluator heard")  # the optimizer counts it alive
         system.evaluator(0)
         assert system.finish(opt) == 0, system.log(opt)
     finally:
         system.stop_all()
-    assert read_run(system.runs / "mute/bag").generations == list(range(20))
+    assert "finished mute: 20 generations" in system.log(opt)
     unanswered = [line for line in system.log(opt).splitlines()
                   if "/mute_evaluator did not answer" in line]
     assert 1 <= len(unanswered) <= 2, unanswered
