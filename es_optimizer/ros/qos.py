@@ -15,6 +15,14 @@ def kept(depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def volatile(depth: int) -> QoSProfile:
+    """RELIABLE and VOLATILE, the last ``depth`` samples kept: for those listening now only
+    (heartbeats, service calls), nothing kept for late joiners."""
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 #: /es/final_test and the recorder's acknowledgements: the latest value matters, late joiners
 #: must get it.
 LATCHED = kept(1)
@@ -35,20 +43,14 @@ LATCHED_READER = kept(64)
 STREAM = kept(1000)
 
 #: /es/evaluator_status heartbeats: losing one is harmless.
-HEARTBEAT = QoSProfile(
-    depth=10,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+HEARTBEAT = volatile(10)
 
 #: Every es service (request_work, submit_results, ~/evaluate) and its clients. rclpy's
 #: default keeps ten samples. When dozens of evaluators ask at once, the service's reader
 #: dropped the oldest requests before the node took them; and since every reply reaches every
 #: client of a service on rmw_fastrtps (docs/scaling.md), a client's reader could lose its own
 #: reply among ten others'. Each loser waited for its re-send (2 s): the double pole at 32
-#: evaluators took 3.99 s a generation, 0.71 s with this depth. Requests and replies are small
-#: (but a post-evaluation's genome); keep more than any pool of evaluators sends at once.
-SERVICE = QoSProfile(depth=1024, history=HistoryPolicy.KEEP_LAST,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
+#: evaluators took 3.99 s a generation with the 0.1 s heartbeat alone, 0.71 s with this depth
+#: too. Requests and replies are small (but a post-evaluation's genome); keep more than any
+#: pool of evaluators sends at once.
+SERVICE = volatile(1024)

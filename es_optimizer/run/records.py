@@ -12,7 +12,6 @@ the bag reader reads back and the reports print.
 from __future__ import annotations
 
 import datetime as _dt
-import itertools
 import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -148,14 +147,14 @@ def claim_run_id(runs_dir: Path, label: str, seed: int,
     made here, atomically, so concurrent callers get different ids."""
     base = make_run_id(label, seed, now)
     runs_dir.mkdir(parents=True, exist_ok=True)
-    for count in itertools.count(1):
-        run_id = base if count == 1 else f"{base}-{count}"
+    run_id, count = base, 1
+    while True:
         try:
             (runs_dir / run_id).mkdir()
+            return run_id
         except FileExistsError:
-            continue
-        return run_id
-    raise AssertionError("unreachable")
+            count += 1
+            run_id = f"{base}-{count}"
 
 
 @dataclass(frozen=True)

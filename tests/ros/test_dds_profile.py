@@ -8,10 +8,15 @@ import re
 from conftest import REPO, finish, python_process
 from es_optimizer.ros import dds
 
-START_A_NODE = ("from es_optimizer.ros import dds; import rclpy; dds.init(); "
-                "node = rclpy.create_node('profile_check'); "
-                "pub = node.create_publisher(__import__('std_msgs.msg').msg.String, 'x', 10); "
-                "print('started', flush=True)")
+START_A_NODE = """
+import rclpy
+from std_msgs.msg import String
+from es_optimizer.ros import dds
+dds.init()
+node = rclpy.create_node("profile_check")
+node.create_publisher(String, "x", 10)  # a data writer: the profile's kind
+print("started", flush=True)
+"""
 
 
 def test_the_profile_is_chosen_only_where_the_user_named_none():
