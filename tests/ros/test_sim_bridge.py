@@ -25,9 +25,9 @@ from std_srvs.srv import Trigger
 
 import es_tasks
 from conftest import REPO
-from es_evaluators.controller_node import SENSOR_QOS
 from es_evaluators.deploy import Controller
 from es_optimizer.ros import services, spinning
+from es_optimizer.ros.qos import volatile
 from es_optimizer.run.policy_file import load_best_policy, save_policy
 from es_optimizer.run.records import BestPolicy
 from es_tasks import EvalConditions
@@ -111,8 +111,10 @@ class Deployment:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(self.ros_env["ROS_DOMAIN_ID"]))
         self.node = Node("orchestrator", context=self.context)
+        # every step report kept until taken: a loaded machine let this listener fall more than
+        # SENSOR_QOS's five reports behind the lock-step loop once (CI), and one went missing
         step_sub = self.node.create_subscription(Float64MultiArray, "/sim_bridge/step",
-                                                 self._on_step, SENSOR_QOS)
+                                                 self._on_step, volatile(10_000))
         self.reset_bridge = self.node.create_client(Trigger, "/sim_bridge/reset")
         self.reset_controller = self.node.create_client(Trigger, "/controller/reset")
         node = self.node
