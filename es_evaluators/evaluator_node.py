@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, Generation
@@ -331,7 +330,9 @@ def run(families: list[str], argv: list[str] | None = None) -> int:
                     node.get_logger().warning(f"waiting for the optimizer: {exc}")
                 node.idle(node.wait_s)
         return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except spinning.STOP_EXCEPTIONS as exc:
+        if not spinning.stopped_by_signal(exc):
+            raise
         return 0
     except ValueError as exc:  # SecretError included
         print(f"evaluator: {exc}", file=sys.stderr)

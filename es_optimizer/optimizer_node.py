@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, FinalTest, Generation, GenerationStats, Policy
@@ -473,7 +472,9 @@ def main(argv: list[str] | None = None) -> int:
     except RunAborted as exc:
         print(f"optimizer: run aborted: {exc}", file=sys.stderr)
         return 3
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except spinning.STOP_EXCEPTIONS as exc:
+        if not spinning.stopped_by_signal(exc):
+            raise
         if node is not None:
             print(f"optimizer: interrupted; resume with resume:=true run_id:="
                   f"{node.config.run_id}", file=sys.stderr)

@@ -19,6 +19,13 @@ from rclpy.node import Node
 from es_optimizer.ros import dds
 from es_optimizer.run.parameters import ParameterError
 
+#: What a stop signal can raise out of a spin. rclpy's SIGINT handler shuts the context down
+#: (ExternalShutdownException) and Python's raises KeyboardInterrupt wherever the main thread
+#: is; when that is Python code that rclpy's C++ runs (a message field's getter while a request
+#: is taken), pybind11 turns it into a SystemError caused by the KeyboardInterrupt. Catch these,
+#: then ask ``stopped_by_signal`` whether it was the signal.
+STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError)
+
 #: Longest single wait of spin_until, so that a condition no callback signals (the graph: a
 #: subscriber appearing) is still seen promptly.
 POLL_S = 0.1
@@ -32,6 +39,17 @@ def executor_of(node: Node) -> SingleThreadedExecutor:
         executor.add_node(node)
         node._es_executor = executor
     return executor
+
+
+def stopped_by_signal(exc: BaseException) -> bool:
+    """Whether ``exc``, or an exception it was raised from or while handling, is a stop
+    signal's (seen once in 16 runs: es-evolve's SIGINT landed in ``service_take_request``)."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, (KeyboardInterrupt, ExternalShutdownException)):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
 
 
 def spin_once(node: Node, timeout_sec: float) -> None:
@@ -68,7 +86,9 @@ def serve(make_node: Callable[[], Node], program: str, argv: list[str] | None = 
     except ParameterError as exc:
         print(f"{program}: {exc}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except STOP_EXCEPTIONS as exc:
+        if not stopped_by_signal(exc):
+            raise
         return 0
     finally:
         if node is not None:
