@@ -76,6 +76,7 @@ class EvaluatorNode(Node):
         self.latest: dict[str, Generation] = {}  # run id -> its latest generation
         self.works: dict[str, GenerationWork] = {}  # run id -> that generation as values
         self.run_clients: dict[str, tuple[Any, Any]] = {}  # run id -> its two services
+        self.on_lane: set[str] = set()  # runs whose services are this evaluator's lane
         self.arrivals = 0  # Generation messages received
         self._turn = 0  # rotates which run is asked first
         self.finished_runs: set[str] = set()
@@ -170,13 +171,35 @@ class EvaluatorNode(Node):
         return runs[start:] + runs[:start]
 
     def services_of(self, run_id: str) -> tuple[Any, Any]:
-        if run_id not in self.run_clients:
-            self.run_clients[run_id] = (
-                self.create_client(RequestWork, names.request_work_service(run_id),
-                                   qos_profile=SERVICE),
-                self.create_client(SubmitResults, names.submit_results_service(run_id),
-                                   qos_profile=SERVICE))
+        """Run ``run_id``'s two services as clients: this evaluator's lane once the optimizer
+        has opened it (``es_optimizer.ros.lanes``: no other client hears its replies), else
+        the run-wide pair. Once on its lane it stays there: after an optimizer restart the
+        new one opens the same lane on the next heartbeat."""
+        if run_id in self.on_lane:
+            return self.run_clients[run_id]
+        lane_request = names.request_work_service(run_id, self.evaluator_id)
+        if self.count_services(self.resolve_service_name(lane_request)) > 0:
+            self.drop_services(run_id)
+            self.run_clients[run_id] = self._client_pair(
+                lane_request, names.submit_results_service(run_id, self.evaluator_id))
+            self.on_lane.add(run_id)
+        elif run_id not in self.run_clients:
+            self.run_clients[run_id] = self._client_pair(names.request_work_service(run_id),
+                                                     names.submit_results_service(run_id))
         return self.run_clients[run_id]
+
+    def drop_services(self, run_id: str) -> None:
+        """Destroy run ``run_id``'s clients: the next :meth:`services_of` chooses again (after
+        an unanswered call, a lane the new optimizer did not open is left for the run-wide
+        pair)."""
+        self.on_lane.discard(run_id)
+        for client in self.run_clients.pop(run_id, ()):
+            services.forget(client)
+            self.destroy_client(client)
+
+    def _client_pair(self, request_work: str, submit_results: str) -> tuple[Any, Any]:
+        return (self.create_client(RequestWork, request_work, qos_profile=SERVICE),
+                self.create_client(SubmitResults, submit_results, qos_profile=SERVICE))
 
     def pull_once(self) -> bool:
         """Ask the runs in turn for a lease and evaluate the first one granted; True when work
@@ -188,6 +211,7 @@ class EvaluatorNode(Node):
                     self._turn += 1
                     return True
             except services.ServiceUnavailableError:
+                self.drop_services(run_id)
                 if len(runs) == 1:
                     raise
                 self.get_logger().warning(f"run {run_id} does not answer; asking the others "

@@ -27,6 +27,7 @@ from rclpy.node import Node
 from es_interfaces.msg import EvaluatorStatus, FinalTest, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
 from es_optimizer.ros import convert, dds, names, spinning
+from es_optimizer.ros.lanes import Lanes
 from es_optimizer.ros.params import ParameterError, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, RECENT, SERVICE, STREAM
 from es_optimizer.ros.recorder_link import RecorderLink
@@ -112,6 +113,7 @@ class OptimizerNode(Node):
                             self.on_request_work, qos_profile=SERVICE)
         self.create_service(SubmitResults, names.submit_results_service(run_id),
                             self.on_submit_results, qos_profile=SERVICE)
+        self.lanes = Lanes(self, run_id, self.on_request_work, self.on_submit_results)
         self.create_subscription(EvaluatorStatus, names.EVALUATOR_STATUS, self.on_status,
                                  HEARTBEAT)
         self.recorder: RecorderLink | None = None
@@ -150,6 +152,7 @@ class OptimizerNode(Node):
         now = time.monotonic()
         if now - self._alive_at > ALIVE_EVERY_S:
             self._alive, self._alive_at = self.evaluators.alive(now, self.config.family), now
+            self.lanes.keep_only(self._alive)
         return self._alive
 
     # --- services ------------------------------------------------------------------------
@@ -166,9 +169,11 @@ class OptimizerNode(Node):
             return
         self.evaluators.heard(msg.evaluator_id, list(msg.families), time.monotonic())
 
-    def on_request_work(self, req: RequestWork.Request, resp: RequestWork.Response):
+    def on_request_work(self, req: RequestWork.Request, resp: RequestWork.Response,
+                        lane: str | None = None):
+        """A lease request, on the run-wide service or (``lane``: its owner) on a lane."""
         now = time.monotonic()
-        unauthentic = self.signer.check(req)
+        unauthentic = self.signer.check(req) or _wrong_lane(req, lane)
         if unauthentic or not self.request_rate.allow(req.evaluator_id, now):
             reason = unauthentic or "too many requests (over 50 a second)"
             self.refuse("a work request", req.evaluator_id, reason)
@@ -181,6 +186,9 @@ class OptimizerNode(Node):
         if self.current is not None and not self.evaluators.known(req.evaluator_id):
             self.evaluators.heard(req.evaluator_id, list(req.families), now)  # before a beat
             self._alive_at = -float("inf")
+        if (lane is None and self.config.family in req.families
+                and self.evaluators.is_alive(req.evaluator_id, now)):
+            self.open_lane(req.evaluator_id)
         offer, lost = offer_work(self.config.run_id, self.config.family, self.config.task,
                                  self.finished, self.current, req.evaluator_id,
                                  list(req.families), req.capacity, len(self.alive()), now,
@@ -198,8 +206,18 @@ class OptimizerNode(Node):
             resp.lease_timeout_s = self.config.lease_timeout_s
         return self._answered.keep(req.evaluator_id, req.nonce, self.signer.sign(resp, req.nonce))
 
-    def on_submit_results(self, req: SubmitResults.Request, resp: SubmitResults.Response):
-        unauthentic = self.signer.check(req)
+    def open_lane(self, evaluator_id: str) -> None:
+        """Open ``evaluator_id``'s lane (es_optimizer.ros.lanes) on a request on the run-wide
+        service from an evaluator known alive: a heartbeat alone opens none, so ids made up
+        in heartbeats cost no services. It closes once the evaluator is no longer alive."""
+        if not self.lanes.open(evaluator_id) and self.lanes.refused == 1:
+            self.get_logger().warning(f"{len(self.lanes)} evaluators have lanes of their own, "
+                                      f"the most one optimizer opens; the others share the "
+                                      f"run-wide services")
+
+    def on_submit_results(self, req: SubmitResults.Request, resp: SubmitResults.Response,
+                          lane: str | None = None):
+        unauthentic = self.signer.check(req) or _wrong_lane(req, lane)
         if unauthentic:
             self.refuse("results", req.evaluator_id, unauthentic)
             resp.accepted, resp.reason = False, f"results refused: {unauthentic}"
@@ -437,6 +455,14 @@ class SpreadEvaluation:
             node.get_logger().warning(
                 f"{name} did not answer an evaluation request; re-sending its episodes (it "
                 f"gets no other for {node.unanswered.hold_s:g} s while others are alive)")
+
+
+def _wrong_lane(req: Any, lane: str | None) -> str:
+    """Why a request on ``lane`` (its owner's id; None: the run-wide service) is refused: it
+    names another evaluator. Empty when it is fine."""
+    if lane is None or req.evaluator_id == lane:
+        return ""
+    return f"sent on the lane of {lane}"
 
 
 def node_class() -> type[OptimizerNode]:

@@ -45,6 +45,12 @@ def wait_ready(node: Node, client: Client, deadline: float) -> None:
         _settled.add(id(client))
 
 
+def forget(client: Client) -> None:
+    """Drop ``client`` from the settled ones before it is destroyed (a later client may get
+    its ``id``)."""
+    _settled.discard(id(client))
+
+
 def call(node: Node, client: Client, request: Any, timeout_s: float = 10.0,
          attempt_s: float | None = None) -> Any:
     """Send ``request`` and spin ``node`` until the response arrives or ``timeout_s`` passes,

@@ -44,6 +44,11 @@ class EvaluatorRegistry:
     def known(self, evaluator_id: str) -> bool:
         return evaluator_id in self._last
 
+    def is_alive(self, evaluator_id: str, now: float) -> bool:
+        """Whether ``evaluator_id`` was heard of within the timeout."""
+        last = self._last.get(evaluator_id)
+        return last is not None and last[0] >= now - self.timeout_s
+
     @property
     def seen(self) -> set[str]:
         """Every evaluator ever heard of, alive or not."""

@@ -285,6 +285,50 @@ def test_forty_evaluators_asking_at_once_are_all_answered_without_a_resend(tmp_p
     assert stats == {"sent": 40, "answered": 40}, stats
 
 
+def _probe_states(system: System, probe) -> list[dict]:
+    return [json.loads(line) for line in system.log(probe).splitlines()
+            if line.startswith("{")]
+
+
+def _wait_for_state(system: System, probe, check, timeout: float = 60.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for state in _probe_states(system, probe):
+            if check(state):
+                return state
+        time.sleep(0.1)
+    raise AssertionError(f"never seen:\n{system.log(probe)}")
+
+
+def test_each_evaluator_moves_to_a_lane_of_its_own_which_closes_when_it_dies(tmp_path):
+    """Every reply of a shared service reaches all its clients; each evaluator therefore gets
+    a pair of the run's services of its own after its first request, moves to it and drops
+    the run-wide pair. A request there in another's name is refused; the lane of an evaluator
+    that died closes."""
+    system = System(tmp_path, isolated_ros_env())
+    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 100_000},
+                         run_id="lanes", runs_dir=str(system.runs))
+    try:
+        opt = system.optimizer(params)
+        system.evaluator(0, "-r", "__node:=lane_a")
+        second = system.evaluator(1, "-r", "__node:=lane_b")
+        system.wait_for(opt, "gen     3")
+        probe = system.start_script(REPO / "tests/peers/lanes_probe.py", "lanes", "90",
+                                    "lane_a", "lane_b", name="probe")
+        _wait_for_state(system, probe, lambda s: s.get("lanes") == ["lane_a", "lane_b"] and
+                        s["clients"] == {"lane_a": ["lane"], "lane_b": ["lane"]})
+        intruder = _wait_for_state(system, probe, lambda s: "intruder" in s)
+        assert "sent on the lane of /lane_a" in intruder["intruder"], intruder
+        second.kill()
+        _wait_for_state(system, probe, lambda s: s.get("lanes") == ["lane_a"])
+        before = system.log(opt).count("| evaluators 1 |")
+        time.sleep(3.0)
+        assert system.log(opt).count("| evaluators 1 |") > before  # lane_a works on alone
+        assert opt.poll() is None, system.log(opt)
+    finally:
+        system.stop_all()
+
+
 def test_an_evaluator_that_never_answers_costs_one_lease_timeout_not_one_a_generation(
         tmp_path):
     """A peer heartbeats as a cartpole evaluator and never answers ~/evaluate. A
