@@ -173,20 +173,35 @@ class EvaluatorNode(Node):
     def services_of(self, run_id: str) -> tuple[Any, Any]:
         """Run ``run_id``'s two services as clients: this evaluator's lane once the optimizer
         has opened it (``es_optimizer.ros.lanes``: no other client hears its replies), else
-        the run-wide pair. Once on its lane it stays there: after an optimizer restart the
-        new one opens the same lane on the next heartbeat."""
+        the run-wide pair. A restarted optimizer opens the same lane when it hears the
+        evaluator's heartbeat (which names the run it last worked for); an evaluator whose
+        lane stays gone while the run-wide pair is there goes back to that pair at its next
+        request."""
         if run_id in self.on_lane:
-            return self.run_clients[run_id]
-        lane_request = names.request_work_service(run_id, self.evaluator_id)
-        if self.count_services(self.resolve_service_name(lane_request)) > 0:
+            if not self.lane_gone(run_id):
+                return self.run_clients[run_id]
+            self.drop_services(run_id)
+        if self._serves(names.request_work_service(run_id, self.evaluator_id)):
             self.drop_services(run_id)
             self.run_clients[run_id] = self._client_pair(
-                lane_request, names.submit_results_service(run_id, self.evaluator_id))
+                names.request_work_service(run_id, self.evaluator_id),
+                names.submit_results_service(run_id, self.evaluator_id))
             self.on_lane.add(run_id)
         elif run_id not in self.run_clients:
             self.run_clients[run_id] = self._client_pair(names.request_work_service(run_id),
                                                      names.submit_results_service(run_id))
         return self.run_clients[run_id]
+
+    def _serves(self, service: str) -> bool:
+        """Whether a server of ``service`` is in the graph (a few µs: a graph-cache look)."""
+        return self.count_services(self.resolve_service_name(service)) > 0
+
+    def lane_gone(self, run_id: str) -> bool:
+        """Whether this evaluator is on run ``run_id``'s lane while the lane is gone and the
+        run-wide pair is there (an optimizer that opened no lane for it: past its cap)."""
+        return (run_id in self.on_lane
+                and not self._serves(names.request_work_service(run_id, self.evaluator_id))
+                and self._serves(names.request_work_service(run_id)))
 
     def drop_services(self, run_id: str) -> None:
         """Destroy run ``run_id``'s clients: the next :meth:`services_of` chooses again (after

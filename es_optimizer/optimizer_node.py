@@ -58,6 +58,11 @@ from es_tasks.base import EvalConditions
 
 #: How stale the list of evaluators alive may be (heartbeats come about once a second).
 ALIVE_EVERY_S = 0.05
+#: Heartbeat timeouts an evaluator may be silent before its lane closes. An evaluator on a
+#: closed lane waits out its call's timeout (30 s) before it goes back to the run-wide pair,
+#: so a slow machine's late heartbeats must not close it; a dead one's lane costs only two
+#: services in the wait set meanwhile.
+LANE_KEPT_TIMEOUTS = 10
 #: Lease timeouts an evaluator that let a post-evaluation chunk expire gets no other chunk.
 UNANSWERED_HOLD = 10
 
@@ -152,7 +157,8 @@ class OptimizerNode(Node):
         now = time.monotonic()
         if now - self._alive_at > ALIVE_EVERY_S:
             self._alive, self._alive_at = self.evaluators.alive(now, self.config.family), now
-            self.lanes.keep_only(self._alive)
+            self.lanes.keep_only(self.evaluators.heard_since(
+                now - LANE_KEPT_TIMEOUTS * self.config.heartbeat_timeout_s))
         return self._alive
 
     # --- services ------------------------------------------------------------------------
@@ -168,6 +174,8 @@ class OptimizerNode(Node):
             self.refuse("a heartbeat", msg.evaluator_id, unauthentic)
             return
         self.evaluators.heard(msg.evaluator_id, list(msg.families), time.monotonic())
+        if msg.run_id == self.config.run_id and self.config.family in msg.families:
+            self.open_lane(msg.evaluator_id)  # it worked for this run: a restart, a lane lost
 
     def on_request_work(self, req: RequestWork.Request, resp: RequestWork.Response,
                         lane: str | None = None):
@@ -208,8 +216,11 @@ class OptimizerNode(Node):
 
     def open_lane(self, evaluator_id: str) -> None:
         """Open ``evaluator_id``'s lane (es_optimizer.ros.lanes) on a request on the run-wide
-        service from an evaluator known alive: a heartbeat alone opens none, so ids made up
-        in heartbeats cost no services. It closes once the evaluator is no longer alive."""
+        service from an evaluator known alive, or on a heartbeat that names this run as the
+        evaluator's last (after a restart, evaluators call their lanes, not the run-wide
+        pair): heartbeats of other runs' or of none open nothing, so ids made up in them cost
+        no services. It closes once the evaluator has been silent for
+        :data:`LANE_KEPT_TIMEOUTS` heartbeat timeouts."""
         if not self.lanes.open(evaluator_id) and self.lanes.refused == 1:
             self.get_logger().warning(f"{len(self.lanes)} evaluators have lanes of their own, "
                                       f"the most one optimizer opens; the others share the "

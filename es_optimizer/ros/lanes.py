@@ -7,10 +7,12 @@ acknowledgement reaches all N, so the pool reads N² replies where N would do: a
 evaluators on this 2-core machine the clients fell behind their own replies and no generation
 completed (docs/scaling.md). A lane's services have one client, its evaluator.
 
-The optimizer opens an evaluator's lane when it hears the evaluator's authentic heartbeat and
-closes it when the evaluator is no longer alive; the evaluator moves to its lane as soon as it
-sees it and drops its clients of the run-wide pair, which stays for first contact and for
-evaluators beyond :data:`MAX_LANES`. Both pairs are answered by the same callbacks, so a lane
+The optimizer opens an evaluator's lane when the evaluator, alive, asks for work on the
+run-wide pair, or heartbeats that it last worked for this run (a restarted optimizer: its
+evaluators call their lanes); made-up ids in other heartbeats open none. It closes a lane when
+its evaluator has long been silent. The evaluator moves to its lane as soon as it sees it and
+drops its clients of the run-wide pair, which stays for first contact and for evaluators
+beyond :data:`MAX_LANES`. Both pairs are answered by the same callbacks, so a lane
 changes who hears a reply, never what it says; the callbacks get the lane's owner as ``lane``
 (None on the run-wide pair) and refuse a request on it in another evaluator's name.
 """
@@ -67,7 +69,7 @@ class Lanes:
         return True
 
     def keep_only(self, evaluator_ids: Collection[str]) -> None:
-        """Close the lanes of every evaluator not in ``evaluator_ids`` (those alive)."""
+        """Close the lanes of every evaluator not in ``evaluator_ids``."""
         keep = set(evaluator_ids)
         for evaluator_id in [e for e in self._open if e not in keep]:
             for service in self._open.pop(evaluator_id):

@@ -49,6 +49,10 @@ class EvaluatorRegistry:
         last = self._last.get(evaluator_id)
         return last is not None and last[0] >= now - self.timeout_s
 
+    def heard_since(self, horizon: float) -> set[str]:
+        """Evaluators heard of at ``horizon`` or later."""
+        return {e for e, (seen, _) in self._last.items() if seen >= horizon}
+
     @property
     def seen(self) -> set[str]:
         """Every evaluator ever heard of, alive or not."""

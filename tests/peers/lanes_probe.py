@@ -9,6 +9,7 @@ evaluator's name once and prints the answer's reason.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -71,7 +72,5 @@ def main(run_id: str, seconds: float, evaluators: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    try:
+    with contextlib.suppress(KeyboardInterrupt):  # the test stops every process at its end
         main(sys.argv[1], float(sys.argv[2]), sys.argv[3:])
-    except KeyboardInterrupt:  # the test stops every process when it ends
-        pass

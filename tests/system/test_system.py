@@ -304,7 +304,7 @@ def test_each_evaluator_moves_to_a_lane_of_its_own_which_closes_when_it_dies(tmp
     """Every reply of a shared service reaches all its clients; each evaluator therefore gets
     a pair of the run's services of its own after its first request, moves to it and drops
     the run-wide pair. A request there in another's name is refused; the lane of an evaluator
-    that died closes."""
+    that died closes; after an optimizer restart the evaluator is back on a lane."""
     system = System(tmp_path, isolated_ros_env())
     params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 100_000},
                          run_id="lanes", runs_dir=str(system.runs))
@@ -324,7 +324,17 @@ def test_each_evaluator_moves_to_a_lane_of_its_own_which_closes_when_it_dies(tmp
         before = system.log(opt).count("| evaluators 1 |")
         time.sleep(3.0)
         assert system.log(opt).count("| evaluators 1 |") > before  # lane_a works on alone
-        assert opt.poll() is None, system.log(opt)
+        opt.kill()  # its lanes die with it; the new one opens lane_a's again
+        opt.wait()
+        restarted = time.monotonic()
+        resumed = system.optimizer(params, "resume:=true", name="optimizer_resumed")
+        system.wait_for(resumed, "| evaluators 1 |")
+        # lane_a went back to the run-wide pair at once: waiting out its call on the gone
+        # lane would take 30 s
+        assert time.monotonic() - restarted < 20.0, system.log(resumed)
+        _wait_for_state(system, probe, lambda s: s.get("lanes") == ["lane_a"] and
+                        s["clients"]["lane_a"] == ["lane"] and
+                        _probe_states(system, probe).index(s) > 3)
     finally:
         system.stop_all()
 
