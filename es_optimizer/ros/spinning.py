@@ -4,16 +4,29 @@
 again on every call; adding a node triggers the executor's guard condition, so the wait wakes
 at once and a "wait up to 0.1 s" loop spins at ~1 kHz (measured: an idle evaluator sent
 ~1,000 lease requests a second). Each node here gets one executor of its own, added once.
+
+Which executor is chosen by ``ES_EXECUTOR`` in the environment, read when a node's executor is
+made, so that one variable set for es-evolve reaches every process it starts:
+
+- ``single`` (the default): rclpy's SingleThreadedExecutor. It rebuilds its wait set in Python
+  on every wake, O(entities): at 128 load evaluators the optimizer (128 ~/evaluate clients,
+  256 lane services) spent about 60 % of its thread there, 3.7 s of CPU per Humanoid
+  generation (docs/scaling.md).
+- ``events``: rclpy's EventsExecutor (``rclpy.experimental``, C++, woken by the middleware's
+  callbacks, no wait set): 0.82 s per generation at 128, 0.39 s instead of 1.18 s at 32. It is
+  marked experimental upstream, hence not the default yet.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from es_optimizer.ros import dds
@@ -31,11 +44,28 @@ STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError)
 POLL_S = 0.1
 
 
-def executor_of(node: Node) -> SingleThreadedExecutor:
+#: The values of ``ES_EXECUTOR``, the first the default.
+EXECUTORS = ("single", "events")
+
+
+def executor_kind(environ: Mapping[str, str] = os.environ) -> str:
+    """The executor ``ES_EXECUTOR`` asks for; a value that is none of :data:`EXECUTORS` is a
+    ParameterError naming it."""
+    kind = environ.get("ES_EXECUTOR", EXECUTORS[0])
+    if kind not in EXECUTORS:
+        raise ParameterError(f"ES_EXECUTOR={kind!r} is not an executor: expected one of "
+                             f"{', '.join(EXECUTORS)}")
+    return kind
+
+
+def executor_of(node: Node) -> Executor:
     """The node's own executor (created and joined on first use)."""
     executor = getattr(node, "_es_executor", None)
     if executor is None:
-        executor = SingleThreadedExecutor(context=node.context)
+        if executor_kind() == "events":
+            executor = EventsExecutor(context=node.context)
+        else:
+            executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         node._es_executor = executor
     return executor

@@ -1,4 +1,5 @@
-"""What the nodes' mains take for a stop signal (``spinning.stopped_by_signal``)."""
+"""``es_optimizer.ros.spinning``: what the nodes' mains take for a stop signal, and which
+executor spins them."""
 
 from __future__ import annotations
 
@@ -48,3 +49,11 @@ def test_a_system_error_of_its_own_is_no_stop():
     exc = _raised(lambda: (_ for _ in ()).throw(SystemError("a real bug")))
     assert isinstance(exc, spinning.STOP_EXCEPTIONS)
     assert not spinning.stopped_by_signal(exc)  # the mains re-raise it: a traceback, exit 1
+
+
+def test_es_executor_picks_the_executor_and_names_a_bad_value():
+    assert spinning.executor_kind({}) == "single"
+    assert spinning.executor_kind({"ES_EXECUTOR": "events"}) == "events"
+    with pytest.raises(ValueError, match=r"ES_EXECUTOR='Events' is not an executor: expected "
+                                         r"one of single, events"):
+        spinning.executor_kind({"ES_EXECUTOR": "Events"})

@@ -476,6 +476,26 @@ def test_bad_params_stop_the_optimizer_clearly(tmp_path, ros_env):
     assert "cartpole/LongDoublePole" in system.log(b)
 
 
+def test_the_events_executor_gives_the_same_run(tmp_path, reference):
+    """ES_EXECUTOR=events (rclpy's EventsExecutor in every node) changes how the nodes wait,
+    not what they compute."""
+    env = {**isolated_ros_env(), "ES_EXECUTOR": "events"}
+    assert_same_run(read_run(run_short(tmp_path, env, "events", evaluators=2)), reference)
+
+
+def test_an_unknown_executor_stops_every_node_clearly(tmp_path, ros_env):
+    system = System(tmp_path, {**ros_env, "ES_EXECUTOR": "multi"})
+    try:
+        opt = system.optimizer(params_file(tmp_path / "p.yaml", **SHORT_RUN))
+        evaluator = system.evaluator(0)
+        assert system.finish(opt) == 2 and system.finish(evaluator) == 2
+    finally:
+        system.stop_all()
+    for proc in (opt, evaluator):
+        assert "ES_EXECUTOR='multi' is not an executor: expected one of single, events" in \
+            system.log(proc), system.log(proc)
+
+
 def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
     system = System(tmp_path, ros_env)
     params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 1},
