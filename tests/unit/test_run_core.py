@@ -99,6 +99,9 @@ def test_registry_counts_evaluators_alive_by_heartbeat_and_family():
     assert registry.alive(6.0) == ["b"] and registry.dead(6.0) == {"a"}
     registry.heard("a", ["cartpole"], now=6.5)
     assert registry.alive(7.0, "cartpole") == ["a"] and registry.seen == {"a", "b"}
+    assert registry.is_alive("a", 7.0) and not registry.is_alive("b", 8.5)
+    assert not registry.is_alive("never", 7.0)
+    assert registry.heard_since(3.0) == {"a", "b"} and registry.heard_since(3.1) == {"a"}
 
 
 def test_registry_is_bounded_and_forgets_the_longest_silent_first():
