@@ -128,7 +128,10 @@ def run_on_two_hosts(hosts, tmp: Path, env: dict[str, str], cut_s: float = 0.0,
             system.env = env
         system.node("a", "es_optimizer.recorder_node", "-p", f"runs_dir:={runs}",
                     "-p", "run_id:=split", name="recorder")
-        system.node("b", "es_evaluators.cartpole_evaluator", name="evaluator")
+        # heartbeats every 0.2 s: the run lasts about two seconds once the evaluator is found,
+        # and the bag must hold one naming the run (its hostname is what the tests check)
+        system.node("b", "es_evaluators.cartpole_evaluator", "-p", "heartbeat_period_s:=0.2",
+                    name="evaluator")
         opt = system.node("a", "es_optimizer.optimizer_node", "--params-file", str(params),
                           name="optimizer")
         if cut_s:

@@ -304,7 +304,7 @@ def test_each_evaluator_moves_to_a_lane_of_its_own_which_closes_when_it_dies(tmp
     """Every reply of a shared service reaches all its clients; each evaluator therefore gets
     a pair of the run's services of its own after its first request, moves to it and drops
     the run-wide pair. A request there in another's name is refused; the lane of an evaluator
-    that died closes; after an optimizer restart the evaluator is back on a lane."""
+    that died closes; after an optimizer restart the evaluator is served on its lane at once."""
     system = System(tmp_path, isolated_ros_env())
     params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 100_000},
                          run_id="lanes", runs_dir=str(system.runs))
@@ -329,12 +329,11 @@ def test_each_evaluator_moves_to_a_lane_of_its_own_which_closes_when_it_dies(tmp
         restarted = time.monotonic()
         resumed = system.optimizer(params, "resume:=true", name="optimizer_resumed")
         system.wait_for(resumed, "| evaluators 1 |")
-        # lane_a went back to the run-wide pair at once: waiting out its call on the gone
-        # lane would take 30 s
+        # the resumed optimizer reopened lane_a's lane on its heartbeat (lane_a calls it):
+        # without that, lane_a would wait out its 30 s call before it asked the run-wide pair
+        # (the killed optimizer's lane stays in the graph until its lease ends, so the probe
+        # cannot tell the old lane from the new one)
         assert time.monotonic() - restarted < 20.0, system.log(resumed)
-        _wait_for_state(system, probe, lambda s: s.get("lanes") == ["lane_a"] and
-                        s["clients"]["lane_a"] == ["lane"] and
-                        _probe_states(system, probe).index(s) > 3)
     finally:
         system.stop_all()
 
