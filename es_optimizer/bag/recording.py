@@ -87,6 +87,10 @@ class Recording:
         self._centres: set[int] = set()  # generations whose Generation is written this session
         self.ignored = 0
         self._early: deque[tuple[str, bytes, int, Any]] = deque(maxlen=BUFFER)
+        # whether a message of the run itself came this session: until then heartbeats wait in
+        # _early, so that a recorder whose optimizer never starts (a refused resume) leaves
+        # the bag as it was
+        self._run_heard = False
         self._warned: set[tuple[str, str]] = set()
         self._pending: int | None = None  # generation whose piece waits for its Policy
         self._deadline = 0
@@ -110,7 +114,7 @@ class Recording:
             self.log.warning(f"dropped an undecodable message on {topic}: {err}")
             return
         if topic == STATUS:
-            if self.run_id is None:
+            if not self._run_heard:  # heartbeats alone never touch a bag
                 self._early.append((topic, data, t_ns, msg))
             elif msg.run_id in ("", self.run_id):
                 self._record(topic, data, t_ns, msg)
@@ -123,15 +127,17 @@ class Recording:
                 return
             self.run_id = msg.run_id
             self._open_bag()
+        if msg.run_id != self.run_id:
+            self._ignore(topic, msg.run_id)
+            return
+        if not self._run_heard:
+            self._run_heard = True
             while self._early:
                 early = self._early.popleft()
                 if early[3].run_id in ("", self.run_id):
                     self._record(*early)
                 else:
                     self._ignore(early[0], early[3].run_id)
-        if msg.run_id != self.run_id:
-            self._ignore(topic, msg.run_id)
-            return
         self._record(topic, data, t_ns, msg)
 
     def poll(self, t_ns: int) -> None:
@@ -147,7 +153,7 @@ class Recording:
                 f"closed {self.bag.path}: {self.generations_completed} generations completed "
                 f"this session, {self.bag.message_count} messages in {len(self.bag.files)} files"
             )
-        elif self._early:
+        if self._early:
             self.log.warning(f"no run started; {len(self._early)} heartbeats not recorded")
 
     # --- internals ------------------------------------------------------------------------

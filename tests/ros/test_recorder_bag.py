@@ -181,3 +181,24 @@ def test_foreign_and_unsafe_run_ids_are_ignored(tmp_path):
 def test_storage_must_be_known(tmp_path):
     with pytest.raises(ValueError, match="storage"):
         PieceBag(tmp_path / "bag", "rosbag1", typestore=None, topics=[])
+
+
+def test_heartbeats_alone_leave_an_existing_bag_as_it_was(tmp_path):
+    """A recorder reopened for a run whose optimizer then refuses to start (es-evolve
+    resume:=true with changed settings) hears only idle heartbeats: the run's bag must not
+    change. Once a message of the run comes, the heartbeats before it are written too."""
+    clock = Clock()
+    first = Recording(tmp_path, run_id="r1")
+    feed_generation(first, clock, 0)
+    first.close()
+    bag = tmp_path / "r1/bag"
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    reopened = Recording(tmp_path, run_id="r1")
+    feed(reopened, clock, STATUS, peer.make_status("", 1, 0, LAM))
+    reopened.close()
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+    again = Recording(tmp_path, run_id="r1")
+    feed(again, clock, STATUS, peer.make_status("", 1, 0, LAM))
+    feed_generation(again, clock, 1)
+    again.close()
+    assert read_run(bag).topic_counts[STATUS] == 3  # one per generation, and the early one
