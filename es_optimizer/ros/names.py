@@ -16,8 +16,8 @@ The two run services also come once per evaluator, in its own *lane*
 every client of it (each client drops the others'), so with N evaluators on one pair of
 services every evaluator process reads N times the replies it needs, and the pool's total
 grows as N squared. A lane has one client. The run-wide pair stays for an evaluator's first
-request, before the optimizer has heard its heartbeat and opened its lane
-(``es_optimizer.ros.lanes``); docs/scaling.md has the measurements.
+request, which opens its lane (``es_optimizer.ros.lanes``); docs/scaling.md has the
+measurements.
 """
 
 from __future__ import annotations
