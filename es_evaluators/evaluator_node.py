@@ -379,5 +379,4 @@ def run(families: list[str], argv: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        spinning.tear_down(node)

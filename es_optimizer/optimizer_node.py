@@ -519,8 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.run_dir.writes.close(raise_failure=False)  # SIGINT too: nothing queued lost
-            node.destroy_node()
-        rclpy.try_shutdown()
+        spinning.tear_down(node)
 
 
 if __name__ == "__main__":

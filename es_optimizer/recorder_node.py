@@ -43,7 +43,7 @@ from es_interfaces.msg import (
 )
 from es_optimizer.bag.pieces import PLUGINS
 from es_optimizer.bag.recording import BEST, FINAL, GENERATION, STATS, STATUS, Recording
-from es_optimizer.ros import dds, names
+from es_optimizer.ros import dds, names, spinning
 from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, RECENT, STREAM
 from es_optimizer.ros.signing import SecretError, Signer
@@ -186,8 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         node.recording.close()
         executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        spinning.tear_down(node)
     return 0
 
 

@@ -19,6 +19,7 @@ made, so that one variable set for es-evolve reaches every process it starts:
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import sys
 import time
@@ -43,6 +44,10 @@ STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError)
 #: subscriber appearing) is still seen promptly.
 POLL_S = 0.1
 
+
+#: Longest a node's teardown (destroy_node, rclpy shutdown) may take before the process ends
+#: anyway: a normal one takes well under a second; es-evolve gives its children 15 s to stop.
+TEARDOWN_S = 5.0
 
 #: The values of ``ES_EXECUTOR``, the first the default.
 EXECUTORS = ("single", "events")
@@ -103,6 +108,25 @@ def spin_until(node: Node, seconds: float, done: Callable[[], bool] = lambda: Fa
     return True
 
 
+def tear_down(node: Node | None, seconds: float = TEARDOWN_S) -> None:
+    """Destroy ``node`` (if any) and shut rclpy down; if that takes over ``seconds``, print
+    every thread's stack on stderr and end the process with exit code 1.
+
+    Fast DDS 2.14 can hang for ever while it destroys a participant: seen once in 25
+    SIGKILLed es-evolve runs, the evaluator spun in ``DomainParticipant::set_listener`` under
+    ``rmw_destroy_node``, holding the GIL, so no Python timer could run. faulthandler's
+    watchdog is a C thread that needs no GIL. Whatever a node must save is saved before this
+    is called (the bag closed, the run directory's writes flushed).
+    """
+    faulthandler.dump_traceback_later(seconds, exit=True)
+    try:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
 def serve(make_node: Callable[[], Node], program: str, argv: list[str] | None = None) -> int:
     """Run a callback-driven node until shutdown: the ``main`` of the controller and the sim
     bridge. A bad parameter is one line on stderr and exit 2; Ctrl-C is a clean exit 0."""
@@ -121,6 +145,4 @@ def serve(make_node: Callable[[], Node], program: str, argv: list[str] | None = 
             raise
         return 0
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        tear_down(node)

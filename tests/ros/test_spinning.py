@@ -1,11 +1,16 @@
-"""``es_optimizer.ros.spinning``: what the nodes' mains take for a stop signal, and which
-executor spins them."""
+"""``es_optimizer.ros.spinning``: what the nodes' mains take for a stop signal, which executor
+spins them, and that their teardown cannot hang."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
+import time
 
 import pytest
 from rclpy.executors import ExternalShutdownException
 
+from conftest import REPO, isolated_ros_env
 from es_optimizer.ros import spinning
 
 
@@ -57,3 +62,37 @@ def test_es_executor_picks_the_executor_and_names_a_bad_value():
     with pytest.raises(ValueError, match=r"ES_EXECUTOR='Events' is not an executor: expected "
                                          r"one of single, events"):
         spinning.executor_kind({"ES_EXECUTOR": "Events"})
+
+
+_HANGING_TEARDOWN = """
+import time
+import rclpy
+from rclpy.node import Node
+from es_optimizer.ros import spinning
+
+class Stuck(Node):
+    def destroy_node(self):  # what Fast DDS 2.14 sometimes does in rmw_destroy_node
+        time.sleep(60)
+
+rclpy.init()
+spinning.tear_down(Stuck("stuck"), seconds=1.0)
+print("tear_down returned")
+"""
+
+
+def test_a_teardown_that_hangs_ends_the_process_with_every_stack_printed():
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, "-c", _HANGING_TEARDOWN], cwd=REPO,
+                            env=isolated_ros_env(), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "tear_down returned" not in result.stdout
+    assert "Timeout" in result.stderr and "in destroy_node" in result.stderr, result.stderr
+    assert time.monotonic() - started < 20  # the 60 s sleep was cut short
+
+
+def test_a_teardown_that_returns_leaves_the_process_running():
+    script = _HANGING_TEARDOWN.replace("time.sleep(60)", "super().destroy_node()")
+    result = subprocess.run([sys.executable, "-c", script + "time.sleep(1.5)\n"], cwd=REPO,
+                            env=isolated_ros_env(), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "tear_down returned" in result.stdout and "Timeout" not in result.stderr
