@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 
@@ -498,10 +497,6 @@ def main(argv: list[str] | None = None) -> int:
         except WriteError as exc:  # the run directory's disk: full, gone, read-only
             raise RunAborted(f"cannot write the run directory {node.run_dir.path}: "
                              f"{exc}") from exc
-        except RCLError:
-            if rclpy.ok():
-                raise
-            raise KeyboardInterrupt from None  # SIGINT shut the context down mid-call
         return 0
     except (ParameterError, ConfigError, SecretError, KeyError) as exc:
         print(f"optimizer: {exc.args[0] if exc.args else exc}", file=sys.stderr)

@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Mapping
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -33,12 +34,14 @@ from rclpy.node import Node
 from es_optimizer.ros import dds
 from es_optimizer.run.parameters import ParameterError
 
-#: What a stop signal can raise out of a spin. rclpy's SIGINT handler shuts the context down
-#: (ExternalShutdownException) and Python's raises KeyboardInterrupt wherever the main thread
-#: is; when that is Python code that rclpy's C++ runs (a message field's getter while a request
-#: is taken), pybind11 turns it into a SystemError caused by the KeyboardInterrupt. Catch these,
-#: then ask ``stopped_by_signal`` whether it was the signal.
-STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError)
+#: What a stop signal can raise out of a spin. rclpy's SIGINT handler shuts the context down:
+#: a wait then raises ExternalShutdownException, or, where the context went between the loop's
+#: ``rclpy.ok()`` and the executor building its wait set, an RCLError ("the given context is
+#: not valid": seen in CI, the controller on Ctrl-C). Python's handler raises KeyboardInterrupt
+#: wherever the main thread is; when that is Python code that rclpy's C++ runs (a message
+#: field's getter while a request is taken), pybind11 turns it into a SystemError caused by
+#: the KeyboardInterrupt. Catch these, then ask ``stopped_by_signal`` whether it was the signal.
+STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError, RCLError)
 
 #: Longest single wait of spin_until, so that a condition no callback signals (the graph: a
 #: subscriber appearing) is still seen promptly.
@@ -78,10 +81,14 @@ def executor_of(node: Node) -> Executor:
 
 def stopped_by_signal(exc: BaseException) -> bool:
     """Whether ``exc``, or an exception it was raised from or while handling, is a stop
-    signal's (seen once in 16 runs: es-evolve's SIGINT landed in ``service_take_request``)."""
+    signal's (seen once in 16 runs: es-evolve's SIGINT landed in ``service_take_request``).
+    An RCLError is one when rclpy's context is shut down: a failure of its own, with the
+    context up, is re-raised by the mains."""
     seen: BaseException | None = exc
     while seen is not None:
         if isinstance(seen, (KeyboardInterrupt, ExternalShutdownException)):
+            return True
+        if isinstance(seen, RCLError) and not rclpy.ok():
             return True
         seen = seen.__cause__ or seen.__context__
     return False

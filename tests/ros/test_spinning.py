@@ -8,6 +8,8 @@ import sys
 import time
 
 import pytest
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 
 from conftest import REPO, isolated_ros_env
@@ -96,3 +98,17 @@ def test_a_teardown_that_returns_leaves_the_process_running():
                             env=isolated_ros_env(), capture_output=True, text=True, timeout=30)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "tear_down returned" in result.stdout and "Timeout" not in result.stderr
+
+
+def test_an_rcl_error_is_a_stop_only_once_the_context_is_shut_down():
+    """A SIGINT between the loop's ``rclpy.ok()`` and the wait set: the executor's RCLError
+    "the given context is not valid" (CI, the controller on Ctrl-C) is a clean stop; the same
+    error with the context up is a failure."""
+    rclpy.init()
+    try:
+        assert not spinning.stopped_by_signal(RCLError("failed to create a client"))
+    finally:
+        rclpy.shutdown()
+    exc = RCLError("failed to initialize wait set: the given context is not valid")
+    assert isinstance(exc, spinning.STOP_EXCEPTIONS)
+    assert spinning.stopped_by_signal(exc)
