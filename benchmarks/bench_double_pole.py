@@ -7,8 +7,10 @@ does not count against it):
 - a straightforward numpy version of the same workload, vectorised over the 2,000 systems
   (written here, as the baseline; it must agree with the simulator, which is checked);
 
-and prints both, their ratio, and the ratio to the authors' C++ (docs/reference.md §2: ≈ 0.86 M
-env-steps/s in a full OpenAI-ES run, ≈ 1.9 M for the bare simulator loop). Two workloads:
+and prints both and their ratio. The authors' C++ is not run here: it needs Cython, GSL
+and their run script's gym, TensorFlow and old-SciPy imports, so the figures of it measured on the
+development machine live in docs/reference.md §2, as figures of that machine and day, not as
+a ratio (a constant from another run would not be one). Two workloads:
 the LQR reference genome (long episodes, ~1,000 steps: the steady state of a good run) and
 fresh Xavier genomes (episodes of a few dozen steps: the start of a run, where per-call costs
 show). Usage: ``python benchmarks/bench_double_pole.py [--repeats N] [--cpu C]``.
@@ -33,8 +35,6 @@ from es_tasks.cartpole.reference_controller import SPEC, lqr_genome
 from es_tasks.policies import initial_genome, recurrent_weights
 from es_tasks.streams import first_uniforms, seeded_uniforms
 
-AUTHORS_FULL_RUN = 0.86e6
-AUTHORS_SIMULATOR_LOOP = 1.9e6
 K, E, MAX_STEPS = 40, 50, 1000
 
 
@@ -141,8 +141,6 @@ def main() -> None:
         print(f"  numpy       : {numpy_rate / 1e6:6.2f} M env-steps/s per core "
               f"(same episode lengths in {agree:.1%} of episodes)")
         print(f"  fused / numpy               {fused_rate / numpy_rate:6.2f}x")
-        print(f"  fused / authors' C++ run    {fused_rate / AUTHORS_FULL_RUN:6.2f}x (0.86 M)")
-        print(f"  fused / authors' C++ sim    {fused_rate / AUTHORS_SIMULATOR_LOOP:6.2f}x (1.9 M)")
     streams_ratio(args.repeats)
 
 

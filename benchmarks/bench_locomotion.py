@@ -16,11 +16,12 @@ that a busy machine slows every column alike (the median round is printed):
   builds it) stepping the same policies, normaliser and noise, one env at a time (each episode
   builds its candidate's policy, as an evaluator stepping one env would).
 
-Targets (issue 5): MuJoCo ours/raw ≥ 0.8 and ours/ref ≥ 2; PyBullet ours/ref ≥ 1.5 and at least
-the authors' recorded rates (docs/reference.md §2). Issue 15 adds ours/replay ≥ 0.9 (MuJoCo)
-and ≥ 0.8 (PyBullet), printed as ``(≥…)`` checks. Prints figures, asserts nothing. On a machine
-shared with other work, ``--cpu-time`` times each column by the process's CPU time, so that
-time spent waiting for a core counts in no column. Example::
+Targets (issue 5): MuJoCo ours/raw ≥ 0.8 and ours/ref ≥ 2; PyBullet ours/ref ≥ 1.5 (the
+authors' rates, from their hardware, are in docs/reference.md §2: figures, not a ratio).
+Issue 15 adds ours/replay ≥ 0.9 (MuJoCo) and ≥ 0.8 (PyBullet), printed as ``(≥…)`` checks.
+Prints figures, asserts nothing. On a machine shared with other work, ``--cpu-time`` times
+each column by the process's CPU time, so that time spent waiting for a core counts in no
+column. Example::
 
     .venv/bin/python benchmarks/bench_locomotion.py --tasks mujoco/HalfCheetah pybullet/Hopper \\
         --seconds 1 --rounds 3
@@ -49,7 +50,6 @@ from es_tasks.mujoco.assets import mujoco_warnings_to_python  # noqa: E402
 from es_tasks.normaliser import RunningStats, normalise  # noqa: E402
 from es_tasks.policies import initial_genome, make_policy  # noqa: E402
 
-AUTHORS_RATE = {"Hopper": 1.8e3, "HalfCheetah": 1.2e3, "Ant": 0.9e3, "Humanoid": 600.0}
 GYM_IDS = {
     "mujoco": {n: f"{n}-v5" for n in
                ("Swimmer", "Hopper", "HalfCheetah", "Walker2d", "Ant", "Humanoid")},
@@ -214,12 +214,10 @@ def bench(name: str, batch: int, max_steps: int, seconds: float, rounds: int) ->
             _ratio("ours/ref", ours, rate["ref"], 2.0),
         ]
     else:
-        authors = AUTHORS_RATE.get(setup.robot)
         checks = [
             _ratio("ours/ref", ours, rate["ref"], 1.5),
             _ratio("ours/raw", ours, rate["raw"]),
             _ratio("ours/replay", ours, rate["replay"], 0.8),
-            _ratio("ours/authors", ours, authors, 1.0) if authors else "authors n/a",
         ]
     print(f"{name:22s} {figures}  |  " + "  ".join(checks), flush=True)
     setup.ref_env.close()
