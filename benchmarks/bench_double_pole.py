@@ -7,13 +7,12 @@ does not count against it):
 - a straightforward numpy version of the same workload, vectorised over the 2,000 systems
   (written here, as the baseline; it must agree with the simulator, which is checked);
 
-and prints both and their ratio. The authors' C++ is not run here: it needs Cython, GSL
-and their run script's gym, TensorFlow and old-SciPy imports, so the figures of it measured on the
-development machine live in docs/reference.md §2, as figures of that machine and day, not as
-a ratio (a constant from another run would not be one). Two workloads:
-the LQR reference genome (long episodes, ~1,000 steps: the steady state of a good run) and
-fresh Xavier genomes (episodes of a few dozen steps: the start of a run, where per-call costs
-show). Usage: ``python benchmarks/bench_double_pole.py [--repeats N] [--cpu C]``.
+and prints both and their ratio. The authors' C++ is not run here (it needs Cython, GSL and
+their run script's gym, TensorFlow and old-SciPy imports); its figures, measured by hand on
+one machine and day, are in docs/reference.md §2, and no ratio is printed against them.
+Two workloads: the LQR reference genome (long episodes, ~1,000 steps: the steady state of a
+good run) and fresh Xavier genomes (episodes of a few dozen steps: the start of a run, where
+per-call costs show). Usage: ``python benchmarks/bench_double_pole.py [--repeats N] [--cpu C]``.
 """
 
 from __future__ import annotations
