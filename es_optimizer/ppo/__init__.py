@@ -1,6 +1,6 @@
 """PPO (stable-baselines3) as one more algorithm of a run, ROS-free.
 
-- :mod:`es_optimizer.ppo.options`: the options, OpenAI baselines' MuJoCo defaults mapped to
+- :mod:`es_optimizer.ppo.options`: the options, OpenAI baselines' ppo2 settings mapped to
   stable-baselines3's arguments (no torch needed: the run configuration checks them);
 - :mod:`es_optimizer.ppo.trainer`: stable-baselines3's PPO on the es_tasks Gymnasium envs,
   one update at a time, and the mean policy as an es_tasks genome + normaliser;

@@ -1,11 +1,21 @@
-"""PPO's options: OpenAI baselines' MuJoCo defaults, as stable-baselines3 arguments.
+"""PPO's options: OpenAI baselines' ``ppo2`` settings, as stable-baselines3 arguments.
 
-The paper's PPO baseline ran OpenAI baselines' ``ppo2`` with its defaults for MuJoCo-like
-problems (``baselines/ppo2/defaults.py:mujoco``, ``ppo2.learn``'s keyword defaults, the
-``mlp`` network of ``baselines/common/models.py`` and ``run.py``'s ``VecNormalize`` for
-MuJoCo). Each option below is named as stable-baselines3's argument and defaults to
-baselines' value; ``algorithm_options`` overrides any of them (docs/ppo.md has the table with
-the differences that remain between the two libraries).
+The paper's PPO baseline is the authors' reinforcement script calling baselines'
+``run --alg=ppo2 --network=mlp`` with the hidden layers of the problem's configuration file.
+What ppo2 then does depends on the type baselines gives the env: MuJoCo envs get
+``ppo2/defaults.py:mujoco()`` and ``VecNormalize``; the PyBullet envs (entry point
+``pybullet_envs.gym_locomotion_envs``) get no defaults function, so ``ppo2.learn``'s own
+keyword defaults, no normalisation, and the value head on the policy's trunk. So:
+
+- ``protocol: paper`` (:func:`paper_defaults`) is what that command ran for the run's task
+  family: the plain ppo2 defaults on PyBullet, the MuJoCo defaults on MuJoCo, one env, the
+  run's own ``policy`` hidden layers as the network;
+- ``protocol: standard`` (:data:`DEFAULTS`) is the textbook PPO setting every PPO library
+  documents: baselines' MuJoCo defaults, two 64-unit layers, separate policy and value nets,
+  normalised observations and returns, four envs.
+
+Each option is named as stable-baselines3's argument; ``algorithm_options`` overrides any of
+them (docs/ppo.md has both tables and the differences that remain between the libraries).
 
 Only the feed-forward locomotion families train with PPO: the double pole and the swarm run
 recurrent networks, which stable-baselines3's PPO does not train.
@@ -38,11 +48,14 @@ DEFAULTS: dict[str, tuple[Any, str]] = {
     "ent_coef": (0.0, "ent_coef=0.0"),
     "vf_coef": (0.5, "vf_coef=0.5"),
     "max_grad_norm": (0.5, "max_grad_norm=0.5"),
-    "net_arch": ([64, 64], "mlp: num_layers=2, num_hidden=64, tanh; value_network='copy': "
-                           "a separate value net of the same shape"),
+    "net_arch": ([64, 64], "mlp: num_layers=2, num_hidden=64, tanh"),
+    "shared_trunk": (False, "value_network='copy': a separate value net of the same shape "
+                            "(true: the value head on the policy's hidden layers, ppo2's "
+                            "value_network=None)"),
     "log_std_init": (0.0, "DiagGaussian: a state-independent log-std learnt with the weights, "
                           "initialised to 0"),
     "ortho_init": (True, "orthogonal init: gain sqrt(2) hidden, 0.01 policy out, 1 value out"),
+    "normalize_obs": (None, "run.py: VecNormalize(ob=True) (unset: the run's normalise)"),
     "normalize_reward": (True, "run.py: VecNormalize(ret=True), returns scaled by their std"),
     "clip_reward": (10.0, "VecNormalize cliprew=10"),
     "torch_threads": (1, "torch intra-op threads of the learner (not in baselines: keeps a "
@@ -50,6 +63,31 @@ DEFAULTS: dict[str, tuple[Any, str]] = {
     "eval_interval": (1, "held-out evaluation of the mean policy every this many updates"),
 }
 _CHOICES = {"vec_env": ("subproc", "dummy"), "lr_schedule": ("linear", "constant")}
+
+#: What ``ppo2.learn``'s own keyword defaults change against :data:`DEFAULTS` (the PyBullet
+#: runs of the paper: baselines has no defaults function for their env type).
+PPO2_LEARN_DEFAULTS: dict[str, Any] = {
+    "batch_size": 512,  # nminibatches=4: 2048 / 4
+    "n_epochs": 4,  # noptepochs=4
+    "lr_schedule": "constant",  # lr=3e-4
+    "shared_trunk": True,  # build_policy(value_network=None): vf_latent = policy_latent
+    "normalize_obs": False,  # run.py wraps VecNormalize only for env type 'mujoco'
+    "normalize_reward": False,
+}
+#: ppo2's value loss is ``0.5 · mean(max(sq, sq_clipped))`` times ``vf_coef=0.5``; SB3's is
+#: ``mean(sq_clipped)`` times ``vf_coef``: 0.25 gives the same weight on the squared error.
+PPO2_VF_COEF = 0.25
+
+
+def paper_defaults(family: str, hidden: list[int]) -> dict[str, Any]:
+    """The options of the authors' ``baselines.run --alg=ppo2`` for a ``family`` task whose
+    configuration has ``hidden`` layers (the ES ``policy``'s): :data:`DEFAULTS` changed where
+    baselines' path for that env type differs, one env (``--num_env`` unset)."""
+    values = {name: default for name, (default, _) in DEFAULTS.items()}
+    values.update(n_envs=1, net_arch=list(hidden), vf_coef=PPO2_VF_COEF)
+    if family != "mujoco":
+        values.update(PPO2_LEARN_DEFAULTS)
+    return values
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +111,8 @@ class PPOOptions:
     net_arch: list[int]
     log_std_init: float
     ortho_init: bool
+    shared_trunk: bool
+    normalize_obs: bool | None
     normalize_reward: bool
     clip_reward: float
     torch_threads: int
@@ -93,14 +133,17 @@ def policy_spec(options: PPOOptions) -> dict[str, Any]:
             "bins": 10, "init": "normc"}
 
 
-def resolve_options(given: dict[str, Any]) -> PPOOptions:
-    """``given`` (a run's ``algorithm_options``) over :data:`DEFAULTS`; :class:`ValueError`
-    names an unknown option or a bad value."""
+def resolve_options(given: dict[str, Any],
+                    base: dict[str, Any] | None = None) -> PPOOptions:
+    """``given`` (a run's ``algorithm_options``) over ``base`` (default: :data:`DEFAULTS`);
+    :class:`ValueError` names an unknown option or a bad value."""
     unknown = sorted(set(given) - set(DEFAULTS))
     if unknown:
         raise ValueError(f"unknown PPO option(s) {', '.join(unknown)}; valid: "
                          f"{', '.join(sorted(DEFAULTS))}")
-    values = {name: given.get(name, default) for name, (default, _) in DEFAULTS.items()}
+    if base is None:
+        base = {name: default for name, (default, _) in DEFAULTS.items()}
+    values = {name: given.get(name, base[name]) for name in DEFAULTS}
     for name, choices in _CHOICES.items():
         if values[name] not in choices:
             raise ValueError(f"PPO option {name} must be one of {choices}, got {values[name]!r}")
@@ -128,8 +171,10 @@ def resolve_options(given: dict[str, Any]) -> PPOOptions:
     if values["n_steps"] < 2 or values["n_steps"] % values["batch_size"]:
         raise ValueError(f"PPO option batch_size ({values['batch_size']}) must divide n_steps "
                          f"({values['n_steps']})")
-    values["ortho_init"] = bool(values["ortho_init"])
-    values["normalize_reward"] = bool(values["normalize_reward"])
+    for name in ("ortho_init", "shared_trunk", "normalize_reward"):
+        values[name] = bool(values[name])
+    if values["normalize_obs"] is not None:
+        values["normalize_obs"] = bool(values["normalize_obs"])
     return PPOOptions(**values)
 
 
@@ -137,8 +182,10 @@ def configure_run(config: Any, values: dict[str, Any]) -> None:
     """Make the resolved run ``config`` a PPO run (in place); :class:`ValueError` says why a
     run cannot be one. ``values`` are the parameters as given (to tell unset from set).
 
-    - the options are resolved over baselines' defaults and recorded in
-      ``config.algorithm_options`` (``config.yaml`` shows every value used);
+    - the options are resolved over the protocol's defaults (:func:`paper_defaults` or
+      :data:`DEFAULTS`) and recorded in ``config.algorithm_options`` (``config.yaml`` shows
+      every value used); ``config.normalise`` becomes the observation normalisation PPO runs
+      with (``normalize_obs``, unset: the run's);
     - ``config.policy`` becomes PPO's mean network (:func:`policy_spec`; the ES ``policy``
       parameter does not apply, ``net_arch`` sets the network);
     - the held-out evaluation picks the best policy, so it cannot be switched off: where the
@@ -150,7 +197,12 @@ def configure_run(config: Any, values: dict[str, Any]) -> None:
     if config.family not in FAMILIES:
         raise ValueError(f"PPO trains feed-forward policies on the {' and '.join(FAMILIES)} "
                          f"tasks; {config.task} is a {config.family!r} task")
-    options = resolve_options(config.algorithm_options)
+    base = (paper_defaults(config.family, list(config.policy["hidden"]))
+            if config.protocol == "paper" else None)
+    options = resolve_options(config.algorithm_options, base)
+    if options.normalize_obs is None:
+        options = dataclasses.replace(options, normalize_obs=bool(config.normalise))
+    config.normalise = options.normalize_obs
     config.algorithm_options = options.as_dict()
     config.policy = policy_spec(options)
     if config.post_eval_episodes < 1:

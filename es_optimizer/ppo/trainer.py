@@ -2,13 +2,15 @@
 
 :class:`PPOTrainer` builds the vectorised env (``n_envs`` copies of
 :class:`es_tasks.gym_env.TaskEnv`, in subprocesses or in-process), wraps it as baselines did
-for MuJoCo (episode monitor, then ``VecNormalize``), and makes SB3's ``PPO`` with the options
-of :mod:`es_optimizer.ppo.options`. :meth:`PPOTrainer.update` runs exactly one iteration of
+(episode monitor, then ``VecNormalize`` where the options normalise), and makes SB3's ``PPO``
+with the options of :mod:`es_optimizer.ppo.options`: separate policy and value networks, or
+ppo2's shared trunk (:class:`TanhTrunk`). :meth:`PPOTrainer.update` runs exactly one iteration of
 SB3's own ``OnPolicyAlgorithm.learn`` loop (collect a rollout, set the schedule's progress,
 train), so that the run can evaluate and publish between updates.
 
 :func:`mean_policy_genome` turns SB3's policy into the project's policy format: the Gaussian's
-mean is ``action_net(policy_net(obs))`` with ``policy_net`` a tanh MLP, which is exactly an
+mean is ``action_net(hidden(obs))`` with ``hidden`` a tanh MLP (the policy's own or the
+shared trunk), which is exactly an
 es_tasks feed-forward spec with linear outputs (``options.policy_spec``); the genome is its
 layers flattened as es_tasks lays them out (``W[in, out]`` row-major, then the biases). The
 observation normaliser is ``VecNormalize``'s running statistics, frozen:
@@ -27,6 +29,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
 from torch import nn
 
@@ -78,10 +81,48 @@ class Update:
     losses: dict[str, float] = field(default_factory=dict)
 
 
+class TanhTrunk(BaseFeaturesExtractor):
+    """The hidden layers ppo2's policy and value heads share (``value_network=None``): a tanh
+    MLP as SB3's features extractor, shared by both heads, the heads then linear."""
+
+    def __init__(self, observation_space: Any, hidden: list[int]) -> None:
+        super().__init__(observation_space, features_dim=int(hidden[-1]))
+        layers: list[nn.Module] = [nn.Flatten()]
+        width = int(np.prod(observation_space.shape))
+        for units in hidden:
+            layers += [nn.Linear(width, int(units)), nn.Tanh()]
+            width = int(units)
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.net(observations)
+
+
+def _hidden_modules(policy: Any) -> list[nn.Module]:
+    """The modules between the observation and the action head: the shared trunk's, or the
+    policy's own MLP."""
+    if isinstance(policy.features_extractor, TanhTrunk):
+        return [m for m in policy.features_extractor.net if not isinstance(m, nn.Flatten)]
+    return list(policy.mlp_extractor.policy_net)
+
+
+def policy_kwargs(options: PPOOptions) -> dict[str, Any]:
+    """SB3's ``MlpPolicy`` arguments for ``options``: separate tanh MLPs for the policy and the
+    value, or one :class:`TanhTrunk` under two linear heads (``shared_trunk``)."""
+    common = {"activation_fn": nn.Tanh, "ortho_init": options.ortho_init,
+              "log_std_init": options.log_std_init}
+    if options.shared_trunk:
+        return {**common, "net_arch": {"pi": [], "vf": []}, "share_features_extractor": True,
+                "features_extractor_class": TanhTrunk,
+                "features_extractor_kwargs": {"hidden": list(options.net_arch)}}
+    return {**common, "net_arch": {"pi": list(options.net_arch), "vf": list(options.net_arch)}}
+
+
 def mean_policy_genome(policy: Any) -> np.ndarray:
     """The flat es_tasks genome of SB3 ``policy``'s mean action (tanh MLP + linear output)."""
-    layers = [m for m in policy.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
-    acts = [m for m in policy.mlp_extractor.policy_net if not isinstance(m, nn.Linear)]
+    modules = _hidden_modules(policy)
+    layers = [m for m in modules if isinstance(m, nn.Linear)]
+    acts = [m for m in modules if not isinstance(m, nn.Linear)]
     if not all(isinstance(a, nn.Tanh) for a in acts) or len(acts) != len(layers):
         raise ValueError("the PPO policy network must be a tanh MLP to be an es_tasks policy")
     parts = []
@@ -137,10 +178,7 @@ class PPOTrainer:
             clip_range=options.clip_range, clip_range_vf=options.clip_range_vf,
             normalize_advantage=True, ent_coef=options.ent_coef, vf_coef=options.vf_coef,
             max_grad_norm=options.max_grad_norm,
-            policy_kwargs={"net_arch": {"pi": list(options.net_arch),
-                                        "vf": list(options.net_arch)},
-                           "activation_fn": nn.Tanh, "ortho_init": options.ortho_init,
-                           "log_std_init": options.log_std_init},
+            policy_kwargs=policy_kwargs(options),
             seed=int(seed), device="cpu", verbose=0)
         self._episodes = _Episodes()
         self._total, self._callback = self.model._setup_learn(self.total_steps, self._episodes)

@@ -29,6 +29,9 @@ def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
     result = subprocess.run(
         [str(BIN / "es-evolve"), "params/hopper_bullet.yaml", "--evaluators", "1",
          "algorithm:=ppo", "task_options:={reward: rl}", "total_steps:=4096",
+         # the standard protocol's separate nets and VecNormalize (the paper's PyBullet PPO has
+         # neither; tests/unit/test_ppo.py covers it)
+         "protocol:=standard",
          "algorithm_options:={n_envs: 2, torch_threads: 1}", "log_interval_s:=0.0",
          f"runs_dir:={runs}", "run_id:=ppo"],
         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)

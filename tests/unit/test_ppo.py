@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from es_optimizer.ppo.options import DEFAULTS, policy_spec, resolve_options
+from es_optimizer.ppo.options import DEFAULTS, paper_defaults, policy_spec, resolve_options
 from es_optimizer.ppo.run import PPORun, train_here
 from es_optimizer.run.config import PARAMETERS, ConfigError, configure
 from es_tasks.normaliser import normalise
@@ -22,8 +22,9 @@ def _values(**given):
     return values
 
 
-def _config(total_steps=512, options="{n_envs: 2, n_steps: 256, vec_env: dummy}", **given):
-    return configure(_values(task="pybullet/Hopper", algorithm="ppo",
+def _config(total_steps=512, options="{n_envs: 2, n_steps: 256, vec_env: dummy}",
+            protocol="standard", **given):
+    return configure(_values(task="pybullet/Hopper", algorithm="ppo", protocol=protocol,
                              task_options="{reward: rl}", total_steps=total_steps,
                              algorithm_options=options, **given))
 
@@ -50,6 +51,33 @@ def test_defaults_are_baselines_mujoco_settings() -> None:
 def test_bad_options_are_refused(options, message) -> None:
     with pytest.raises(ValueError, match=message):
         resolve_options(options)
+
+
+def test_the_paper_protocol_runs_what_baselines_ran_for_the_env_type() -> None:
+    """PyBullet: ppo2.learn's own defaults (baselines has none for its env type), the value
+    head on the policy's trunk, no VecNormalize; MuJoCo: the mujoco() defaults with
+    VecNormalize; both one env and the run's own hidden layers, as the authors' script
+    passed them (--num_hidden/--num_layers from the problem's configuration)."""
+    bullet, _ = _config(options="{}", protocol="paper", policy="{hidden: [64]}")
+    o = bullet.algorithm_options
+    assert (o["n_envs"], o["n_steps"], o["batch_size"], o["n_epochs"]) == (1, 2048, 512, 4)
+    assert (o["learning_rate"], o["lr_schedule"], o["clip_range_vf"]) == (3e-4, "constant", 0.2)
+    assert o["shared_trunk"] and not o["normalize_obs"] and not o["normalize_reward"]
+    assert o["net_arch"] == [64] and bullet.policy["hidden"] == [64] and not bullet.normalise
+    assert o["vf_coef"] == 0.25  # ppo2's 0.5 × the ½ in its value loss
+    mujoco, _ = configure(_values(task="mujoco/Hopper", algorithm="ppo", protocol="paper"))
+    m = mujoco.algorithm_options
+    assert (m["n_envs"], m["batch_size"], m["n_epochs"], m["lr_schedule"]) == (1, 64, 10,
+                                                                               "linear")
+    assert not m["shared_trunk"] and m["normalize_obs"] and m["normalize_reward"]
+    assert m["net_arch"] == [50] and mujoco.normalise
+    standard, _ = _config(options="{}")
+    assert standard.algorithm_options == {**{k: v for k, (v, _) in DEFAULTS.items()},
+                                          "normalize_obs": True}
+    # an option given explicitly wins over either protocol
+    given, _ = _config(options="{n_epochs: 7, normalize_obs: true}", protocol="paper")
+    assert given.algorithm_options["n_epochs"] == 7 and given.normalise
+    assert paper_defaults("pybullet", [50])["net_arch"] == [50]
 
 
 def test_a_ppo_run_configuration() -> None:
@@ -108,6 +136,27 @@ def test_the_genome_is_the_mean_action_and_the_run_is_seeded() -> None:
         np.testing.assert_array_equal(a[2], b[2])
         np.testing.assert_allclose(a[:2], c[:2], rtol=1e-5)
         np.testing.assert_allclose(a[2], c[2], atol=1e-5)
+
+
+def test_the_shared_trunk_policy_is_the_same_genome_format() -> None:
+    """Under the paper protocol the value head sits on the policy's trunk: the mean action is
+    still action_net(tanh MLP(obs)), read from the shared features extractor."""
+    config, task = _config(options="{n_steps: 256, batch_size: 64}", protocol="paper")
+    run = PPORun(config, task)
+    try:
+        update = run.update()
+        assert update.normaliser is None
+        policy = run.trainer.model.policy
+        assert policy.share_features_extractor and policy.mlp_extractor.latent_dim_vf == 50
+        obs = np.random.default_rng(1).normal(0, 2, (8, task.obs_dim))
+        with torch.no_grad():
+            mean = policy.get_distribution(
+                torch.as_tensor(obs, dtype=torch.float32)).distribution.mean.numpy()
+        ours = make_policy(config.policy, task.obs_dim, task.act_dim, update.genome[None]).act(
+            obs[None])[0]
+        np.testing.assert_allclose(ours, mean, atol=1e-5)
+    finally:
+        run.close()
 
 
 def test_train_here_post_evaluates_on_the_es_runs_episodes() -> None:
