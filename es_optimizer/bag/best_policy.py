@@ -16,7 +16,7 @@ from rosbags.rosbag2 import ReaderError
 from es_optimizer.run.records import BestPolicy
 
 from .reader import BagError, find_bag
-from .recording import BEST
+from .topics import BEST
 
 
 def best_policy_from_bag(path: Path | str) -> BestPolicy:

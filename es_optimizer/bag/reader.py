@@ -24,7 +24,7 @@ from rosbags.rosbag2 import ReaderError
 from es_optimizer.run.records import ROW_FIELDS, BestPolicy, FinalTest, StatsRow
 
 from .curve import learning_curve_png
-from .recording import BEST, FINAL, GENERATION, STATS, STATUS
+from .topics import BEST, FINAL, GENERATION, STATS, STATUS
 
 __all__ = [
     "ROW_FIELDS",
@@ -76,6 +76,11 @@ class RunRecord:
     started_s: float = math.nan  # bag time (epoch s) of the run's first recorded message
     parameters: dict[str, Any] = field(default_factory=dict)
     rows: list[StatsRow] = field(default_factory=list)
+    #: names of the task's behaviour measures (PyBullet: distance_m), as the stats name them
+    behaviour_names: tuple[str, ...] = ()
+    #: [len(rows), len(behaviour_names)] behaviour of each completed generation's
+    #: post-evaluated champion, row for row with ``rows`` (NaN where a generation had none)
+    post_eval_behaviour: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     centres: dict[int, np.ndarray] = field(default_factory=dict)
     fitness: dict[int, np.ndarray] = field(default_factory=dict)
     incomplete: list[int] = field(default_factory=list)
@@ -90,6 +95,14 @@ class RunRecord:
     def generations(self) -> list[int]:
         """Completed generations, ascending."""
         return [row.generation for row in self.rows]
+
+    def post_eval_measure(self, name: str) -> np.ndarray:
+        """[len(rows)] behaviour measure ``name`` of each generation's post-evaluated champion
+        (the training-time counterpart of the final test's measure); NaN where the task has no
+        such measure or a generation was not post-evaluated."""
+        if name not in self.behaviour_names:
+            return np.full(len(self.rows), np.nan)
+        return self.post_eval_behaviour[:, self.behaviour_names.index(name)].copy()
 
 
 def find_bag(path: Path | str) -> Path:
@@ -161,6 +174,7 @@ class _Collector:
         self.first_gen: Any = None
         self.started: set[int] = set()
         self.stats: dict[int, StatsRow] = {}
+        self.behaviour: dict[int, tuple[tuple[str, ...], np.ndarray]] = {}
         self.status: dict[str, tuple[Any, int, int, int]] = {}
 
     def take(self, topic: str, t_ns: int, msg: Any) -> None:
@@ -184,6 +198,8 @@ class _Collector:
         elif topic == STATS:
             g = int(msg.generation)
             self.stats[g] = StatsRow.from_message(msg, (t_ns - self.t0) * 1e-9)
+            self.behaviour[g] = (tuple(msg.behaviour_names),
+                                 np.array(msg.post_eval_behaviour, dtype=np.float64))
             if self.arrays:
                 rec.fitness[g] = np.array(msg.fitness, dtype=np.float64)
         elif topic == BEST:
@@ -201,6 +217,7 @@ class _Collector:
         if self.first_gen is not None:
             rec.parameters = _parameters(self.first_gen)
         rec.rows = [self.stats[g] for g in sorted(self.stats)]
+        rec.behaviour_names, rec.post_eval_behaviour = self._behaviour_table()
         rec.incomplete = sorted(self.started - set(self.stats))
         t0 = self.t0 or 0
         rec.started_s = t0 * 1e-9 if self.t0 is not None else math.nan
@@ -223,6 +240,19 @@ class _Collector:
             for msg, first, last, count in (self.status[k] for k in sorted(self.status))
         ]
         return rec
+
+
+    def _behaviour_table(self) -> tuple[tuple[str, ...], np.ndarray]:
+        """The measures' names (those of the first generation that names any) and one row of
+        post-evaluated behaviour per completed generation; a generation with no post-evaluation
+        (an empty array, or another set of names) is a row of NaN."""
+        names = next((n for n, _ in (self.behaviour[g] for g in sorted(self.behaviour)) if n), ())
+        table = np.full((len(self.stats), len(names)), np.nan)
+        for i, g in enumerate(sorted(self.stats)):
+            these, values = self.behaviour[g]
+            if these == names and values.size == len(names):
+                table[i] = values
+        return names, table
 
 
 def _layout(bag: Path) -> tuple[str, int]:

@@ -36,17 +36,10 @@ from typing import Any
 from rosbags.interfaces import Qos
 
 from .pieces import Log, PieceBag, SilentLog, TopicSpec
+from .reader import read_run
+from .topics import BEST, FINAL, GENERATION, MSGTYPES, STATS, STATUS
 from .typestore import es_typestore, trim_cdr
 
-GENERATION, STATS, BEST, STATUS = "/es/generation", "/es/stats", "/es/best", "/es/evaluator_status"
-FINAL = "/es/final_test"
-MSGTYPES = {
-    GENERATION: "es_interfaces/msg/Generation",
-    STATS: "es_interfaces/msg/GenerationStats",
-    BEST: "es_interfaces/msg/Policy",
-    STATUS: "es_interfaces/msg/EvaluatorStatus",
-    FINAL: "es_interfaces/msg/FinalTest",
-}
 #: run ids become directory names; anything else is refused.
 RUN_ID_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 BUFFER = 1000
@@ -178,8 +171,6 @@ class Recording:
         self.log.info(f"run {self.run_id}: {verb} {path} ({self.bag.storage})")
 
     def _completed_on_disk(self, path: Path) -> tuple[set[int], set[int]]:
-        from .reader import read_run  # the reader needs the typestore this module builds
-
         run = read_run(path, arrays=False)
         return set(run.generations), {g for g, _ in run.best_history}
 
