@@ -1,8 +1,11 @@
 """Fitness shaping: every algorithm here uses ranks, never raw fitness values.
 
-Ties follow the authors' code (EfficacyModernES ``utils.py``): their selection sort takes the
-first of equal values, which is a *stable* sort, so among equal fitness the lower candidate
-index gets the lower rank. OpenAI-ES may instead average tied ranks (``ties="average"``).
+Ties follow the authors' code (EfficacyModernES ``utils.py``): their selection sorts take the
+first of equal values, which makes them *stable* sorts. Which candidate of a tie wins then
+depends on the direction: ``ascendent_sort`` (OpenAI-ES, sNES) puts the lower index lower, so
+the *higher* index ranks better; ``descendent_sort`` (xNES, CMA-ES) puts the lower index first,
+so the *lower* index ranks better. OpenAI-ES may instead average tied ranks
+(``ties="average"``).
 """
 
 from __future__ import annotations
@@ -40,9 +43,14 @@ def centred_ranks(fitness: np.ndarray, ties: str = "ordinal") -> np.ndarray:
     return ranks(fitness, ties) / (count - 1) - 0.5
 
 
-def best_first(fitness: np.ndarray) -> np.ndarray:
-    """Candidate indices from best to worst; ties: lower index first (stable)."""
-    return np.argsort(-np.asarray(fitness, dtype=np.float64), kind="stable")
+def best_first(fitness: np.ndarray, *, higher_index_first: bool = False) -> np.ndarray:
+    """Candidate indices from best to worst; ties: lower index first (a stable descending
+    sort, the authors' ``descendent_sort``), or with ``higher_index_first`` the reverse of a
+    stable ascending sort (their ``ascendent_sort`` read from the top, as their sNES does)."""
+    fitness = np.asarray(fitness, dtype=np.float64)
+    if higher_index_first:
+        return np.argsort(fitness, kind="stable")[::-1]
+    return np.argsort(-fitness, kind="stable")
 
 
 def log_rank_weights(popsize: int) -> np.ndarray:

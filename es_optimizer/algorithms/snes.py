@@ -12,7 +12,10 @@ mirrored; σ travels as a per-parameter vector). With linear-rank utilities w on
 Deviation kept switchable: the authors' snes.py moves the centre by Σ w_k ε_k *without*
 the factor σ, so its centre step never shrinks with σ (it cannot converge finer than the
 unit-normal scale, and the weights it evolves grow, cf. the paper's Table 2). Wierstra's
-update above is the default; ``authors_centre_step=True`` reproduces their code.
+update above is the default; ``authors_centre_step=True`` reproduces their code. Their code
+also sorts the fitness ascending and weights the top of that order, so among equal fitness the
+later candidate ranks higher (``authors_tie_order=True``); the default ranks the earlier one
+higher, as xNES and CMA-ES do in their code and here.
 """
 
 from __future__ import annotations
@@ -37,6 +40,8 @@ class SNES(EvolutionStrategy):
         "eta_mu": Option(1.0, real(0.0, low_open=True), "centre learning rate η_μ"),
         "eta_sigma": Option(None, real(0.0, low_open=True), "σ learning rate η_σ"),
         "authors_centre_step": Option(False, boolean(), "centre step without σ (authors' code)"),
+        "authors_tie_order": Option(False, boolean(), "among equal fitness the later candidate "
+                                    "ranks higher (the authors' ascending sort)"),
         "noise_table_size": Option(DEFAULT_SIZE, integer(1, 2**34), "float32 noise entries"),
         "noise_seed": Option(None, integer(0, 2**63 - 1), "noise table seed (default: seed)"),
     }
@@ -78,7 +83,8 @@ class SNES(EvolutionStrategy):
 
     def _update(self, batch: CandidateBatch, extra: dict[str, Any], fitness: np.ndarray) -> None:
         assert batch.noise_indices is not None
-        top = best_first(fitness)[: len(self.rank_weights)]
+        order = best_first(fitness, higher_index_first=self.options["authors_tie_order"])
+        top = order[: len(self.rank_weights)]
         step, second = self.table.weighted_sums(
             batch.noise_indices[top], self.rank_weights, self.num_params, squares=True
         )

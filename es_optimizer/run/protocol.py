@@ -16,6 +16,8 @@ OpenAI-ES weight decay        task's (0.005 locomotion, 0 on   0.005 everywhere 
 CMA-ES update                 the authors' classic update      the ``cma`` package (active
                               with resets (EME cmaes.py)       CMA)
 sNES centre step              Σ wᵢεᵢ without σ (EME snes.py)   μ += σ ⊙ Σ wᵢεᵢ (Wierstra)
+sNES ties                     the later candidate ranks higher  the earlier one (a stable
+                              (EME utils.py ascendent_sort)     descending sort)
 λ of CMA-ES, xNES, sNES       popsize / 2 (EME setEvoVars:     popsize (the paper's text)
                               batchSize = sampleSize)
 episodes per candidate        task's: own episodes per         shared by the generation
@@ -44,7 +46,7 @@ HALF_POPSIZE = frozenset({"cma_es", "xnes", "snes"})
 #: Algorithm options the authors' code implies, beyond the task-dependent weight decay.
 PAPER_ALGORITHM_OPTIONS: dict[str, dict[str, Any]] = {
     "cma_es": {"update": "authors"},
-    "snes": {"authors_centre_step": True},
+    "snes": {"authors_centre_step": True, "authors_tie_order": True},
 }
 
 

@@ -76,7 +76,7 @@ def test_double_pole_runs_the_authors_asymmetric_force():
 def test_snes_moves_its_centre_without_sigma_under_the_paper_protocol():
     """EME snes.py: centre += Σ wᵢ zᵢ (no σ)."""
     config, _ = config_of("hopper", algorithm="snes")
-    assert config.algorithm_options == {"authors_centre_step": True}
+    assert config.algorithm_options == {"authors_centre_step": True, "authors_tie_order": True}
     snes = algorithms.make("snes", 5, popsize=4, seed=3, sigma=0.25, x0=np.zeros(5),
                            authors_centre_step=True, noise_table_size=1000)
     batch = snes.ask()
@@ -86,6 +86,52 @@ def test_snes_moves_its_centre_without_sigma_under_the_paper_protocol():
     weights = np.zeros(4)
     weights[[0, 1]] = [2 / 3, 1 / 3]  # linear ranks on the best μ = 2, normalised to 1
     np.testing.assert_allclose(snes.centre, weights @ eps, rtol=1e-5, atol=1e-6)
+
+
+def _authors_snes_step(centre, sigmas, samples, fitness):
+    """EME snes.py's update (lines 50-57, 108-120) in its own terms: an ascending selection
+    sort taking the first of equal values (utils.py ascendent_sort), weights 1/μ … 1 on the
+    top μ of that order, normalised; centre += w·S (no σ), σ ·= exp(0.5 η_σ w·(S² − 1))."""
+    n, lam = centre.size, len(fitness)
+    mu = lam // 2
+    weights = np.zeros(lam)
+    weights[lam - mu:] = np.arange(1, mu + 1) / mu
+    weights /= weights.sum()
+    left, index = list(fitness), []
+    for _ in range(lam):
+        smallest = 0
+        for j in range(1, lam):
+            if left[j] < left[smallest]:
+                smallest = j
+        index.append(smallest)
+        left[smallest] = np.inf
+    ordered = samples[index]
+    eta = 0.6 * (3 + np.log(n)) / 3.0 / np.sqrt(n)
+    return (centre + weights @ ordered,
+            sigmas * np.exp(0.5 * eta * (weights @ (ordered ** 2 - 1))))
+
+
+@pytest.mark.parametrize("fitness", [[3.0, 1.0, 2.0, 5.0, 4.0, 0.0],
+                                     [1.0, 2.0, 2.0, 0.0, 2.0, 1.0],  # ties in the top μ
+                                     [7.0] * 6])
+def test_snes_one_step_equals_the_authors_update(fitness):
+    """Under the paper protocol one sNES update equals the authors' code on the same noise and
+    fitness, ties included; without authors_tie_order the tied candidates swap weights."""
+    config, _ = config_of("hopper", algorithm="snes")
+    n, x0 = 7, np.linspace(-0.3, 0.3, 7)
+    options = dict(popsize=6, seed=5, sigma=1.0, x0=x0, noise_table_size=4096,
+                   **config.algorithm_options)
+    snes = algorithms.make("snes", n, **options)
+    samples = (build(snes.ask()) - x0) / 1.0
+    snes.tell(np.array(fitness))
+    centre, sigmas = _authors_snes_step(x0, np.ones(n), samples, fitness)
+    np.testing.assert_allclose(snes.centre, centre, rtol=0, atol=1e-6)  # float32 noise
+    np.testing.assert_allclose(snes.sigma, sigmas, rtol=1e-6)
+    earlier = algorithms.make("snes", n, **{**options, "authors_tie_order": False})
+    earlier.ask()
+    earlier.tell(np.array(fitness))
+    tied_in_top = len(set(fitness)) < len(fitness)
+    assert np.allclose(earlier.centre, centre, atol=1e-6) != tied_in_top
 
 
 def build(batch):
