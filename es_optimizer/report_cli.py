@@ -1,8 +1,11 @@
 """``es-report studies/<name> [--out DIR]``: a study's tables and figures from its bags.
 
-Writes ``report.md`` and one self-contained ``report.html`` (the same tables and curves),
-``table1.csv``, ``table2.csv``, ``table3.csv`` and ``curves_<problem>.png`` into
-``studies/<name>/report/`` (or ``--out``); see es_optimizer.study.report for what each holds.
+Writes ``report.md`` and one self-contained ``report.html`` (the same tables and figures), a
+CSV per table (``table1.csv``, ``table2.csv``, ``table3.csv``, ``behaviour.csv``), ``runs.csv``
+(every run's values, so each test can be recomputed) and the paper's figures
+(``figure_reward*.png``, ``figure_distance*.png``: Figure 1, Figures 2–5 one per reward
+function; ``final_<problem>.png``: every run's final test) into ``studies/<name>/report/``
+(or ``--out``); es_optimizer.study.tables and .figures say what each holds.
 """
 
 from __future__ import annotations

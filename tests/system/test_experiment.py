@@ -117,12 +117,14 @@ def test_report_has_the_tables_and_plotted_curves(one_at_a_time, tmp_path):
                             capture_output=True, text=True, cwd=REPO, timeout=120)
     assert result.returncode == 0, result.stderr
     text = (tmp_path / "report.md").read_text()
-    assert "4 complete runs of 4" in text and "| double_pole |" in text
-    assert "Table 1" in text and "Table 2" in text and "**" in text  # the best cell in bold
+    assert "4 complete runs of 4" in text and "| Long double-pole |" in text
+    assert "Table 1" in text and "Table 2" in text and "**" in text  # the bold set
+    assert "Figure 1" in text  # the double pole is one of Table 1's problems
     assert (tmp_path / "table1.csv").read_text().count("\n") == 3  # header + 2 columns
+    assert (tmp_path / "runs.csv").read_text().count("\n") == 5  # header + every run
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and "data:image/png;base64," in html
-    image = matplotlib.image.imread(tmp_path / "curves_double_pole.png")[..., :3]
+    image = matplotlib.image.imread(tmp_path / "figure_reward.png")[..., :3]
     blue = (np.abs(image - np.array([0.12, 0.47, 0.71])).sum(axis=-1) < 0.1).sum()
     orange = (np.abs(image - np.array([1.0, 0.5, 0.05])).sum(axis=-1) < 0.1).sum()
     assert blue > 200 and orange > 200, (blue, orange)  # both lines (and bands) are drawn
@@ -165,7 +167,9 @@ def test_ppo_runs_in_a_study_and_an_interrupted_one_starts_again(tmp_path):
                             capture_output=True, text=True, cwd=REPO, timeout=120)
     assert report.returncode == 0, report.stderr
     text = (tmp_path / "report" / "report.md").read_text()
-    assert "2 complete runs of 2" in text and "| hopper_bullet | distance_m |" in text
-    assert "the columns optimise different rewards (ppo (es): es, ppo (rl): rl)" in text
-    assert "(reward rl: not tested)" in text  # Table 3 tests no reward against another
-    assert (tmp_path / "report" / "final_hopper_bullet.png").is_file()
+    assert "2 complete runs of 2" in text and "| HopperBullet | distance_m |" in text
+    assert "the runs optimise different rewards (PPO, ES reward: es, PPO, RL reward: rl)" in text
+    assert "| HopperBullet, ES reward |" in text  # rewards compared only within a reward
+    for name in ("final_hopper_bullet", "figure_reward_rl", "figure_reward_es",
+                 "figure_distance_rl", "figure_distance_es"):  # the paper's Figures 2-5
+        assert (tmp_path / "report" / f"{name}.png").is_file(), name

@@ -132,7 +132,7 @@ def test_bootstrap_band_covers_the_known_mean():
 
 
 def _result(column: str, reward: str, values: list[float], distance: list[float]) -> list:
-    from es_optimizer.study.report import RunResult
+    from es_optimizer.study.results import RunResult
 
     algorithm, variant = column.split("-")
     return [RunResult(run_id=f"p-{algorithm}-{variant}-s{i}", problem="p", algorithm=algorithm,
@@ -144,18 +144,15 @@ def _result(column: str, reward: str, values: list[float], distance: list[float]
 
 
 def test_rewards_of_different_functions_are_compared_only_within_their_reward():
-    from es_optimizer.study.report import behaviour_table, reward_notes, table1, table3
+    from es_optimizer.study.tables import behaviour_table, reward_notes, table1
 
-    results = (_result("es-a", "es", [10, 11, 12, 13, 14], [5, 6, 7, 8, 9])
-               + _result("es-b", "rl", [900, 950, 990, 1000, 1010], [0, 0.1, 0.2, 0.1, 0])
-               + _result("ppo-a", "es", [1, 2, 3, 2, 1], [1, 1, 2, 1, 1]))
-    _, rows = table1(results, several_variants=True)
-    best = {r["column"] for r in rows if r["best"]}
-    assert best == {"es (a)", "es (b)"}  # the best of each reward, not the rl reward's 1000
-    assert [r["significantly_worse"] for r in rows if r["column"] == "ppo (a)"] == [True]
-    t3, rows3 = table3(results)
-    assert "(reward rl: not tested)" in t3.rows[0][3] and not rows3[0]["significant"]
-    tb, rows_b = behaviour_table(results, several_variants=True)
-    assert tb.rows[0][:2] == ["p", "distance_m"]
-    assert {r["column"] for r in rows_b if r["best"]} == {"es (a)"}  # one scale: metres
-    assert "different rewards" in reward_notes(results, True)[0]
+    results = (_result("openai_es-standard", "es", [10, 11, 12, 13, 14], [5, 6, 7, 8, 9])
+               + _result("ppo-standard", "rl", [900, 950, 990, 1000, 1010], [0, 0.1, 0.2, 0, 0])
+               + _result("xnes-standard", "es", [1, 2, 3, 2, 1], [1, 1, 2, 1, 1]))
+    _, rows = table1(results)
+    assert {r["algorithm"] for r in rows if r["bold"]} == {"openai_es", "ppo"}  # one per reward
+    assert [r["significantly_worse"] for r in rows if r["algorithm"] == "xnes"] == [True]
+    tb, rows_b = behaviour_table(results)
+    assert tb.rows[0][:2] == ["HopperBullet", "distance_m"]
+    assert {r["column"] for r in rows_b if r["bold"]} == {"OpenAI-ES"}  # one scale: metres
+    assert "different rewards" in reward_notes(results)[0]
