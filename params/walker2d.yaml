@@ -1,5 +1,6 @@
 # mujoco/Walker2d — the paper's Table 4 row "Walker2D".
-# MuJoCo Walker2d-v5.
+# MuJoCo Walker2d-v5 on gym's Walker2d-v2 asset (task option model: v2, the right foot's friction
+# 0.9 as the paper ran it; v5's asset has 1.9): task_options:='{}' is Gymnasium's v5.
 # protocol: paper runs what the authors' code did where it differs from the textbook
 # (protocol:=standard for the textbook; es_optimizer/run/protocol.py and docs/fidelity.md list
 # every difference). popsize is left to Table 4: 40 (500 for the humanoids) for OpenAI-ES, and
@@ -21,3 +22,4 @@
     normalise: true
     action_noise: 0.01
     seed: 1
+    task_options: "{model: v2}"

@@ -18,8 +18,11 @@ returns, rounding included.
 
 Task options: an env's :attr:`LocomotionEnv.option_values` maps each option it takes to its
 valid values (the first is the default, gymnasium v5's behaviour); :meth:`LocomotionEnv.create`
-rejects any other option by name. Only :class:`Humanoid` takes options today (``observation``
-and ``reward``: ``"v5"`` or ``"v4"``, see there).
+rejects any other option by name. Every env takes ``control_cost``: ``"unclipped"`` (gymnasium:
+the cost of the action the policy asked for, though MuJoCo applies it clipped to the actuators'
+``ctrlrange``) or ``"clipped"`` (the cost of the action applied). :class:`Humanoid` also takes
+``observation`` and ``reward`` (``"v5"`` or ``"v4"``), :class:`Walker2d` ``model`` (``"v5"`` or
+``"v2"``: the feet frictions), see there.
 """
 
 from __future__ import annotations
@@ -76,13 +79,20 @@ class LocomotionEnv:
     healthy_reward: float  # tasks that can fall: paid while :meth:`healthy`
     terminate_when_unhealthy: bool
     reward_terms: tuple[str, ...] = (REWARD_FORWARD, REWARD_CTRL)  # gymnasium's info order
-    option_values: ClassVar[dict[str, tuple[str, ...]]] = {}  # option -> values, default first
+    #: option -> values, default first
+    option_values: ClassVar[dict[str, tuple[str, ...]]] = {
+        "control_cost": ("unclipped", "clipped"),
+    }
+    #: [act_dim, 2] actuator ctrlrange where the control cost is charged on the clipped action
+    clip_ctrl_range: np.ndarray | None = None
 
     @classmethod
-    def create(cls, body_mass: np.ndarray, **options: Any) -> LocomotionEnv:
+    def create(cls, body_mass: np.ndarray, ctrl_range: np.ndarray,
+               **options: Any) -> LocomotionEnv:
         """The env with task ``options``; :class:`ValueError` names an option it does not take.
 
-        ``body_mass`` is the model's ``body_mass`` (the Humanoid's reward needs it).
+        ``body_mass`` and ``ctrl_range`` are the model's ``body_mass`` (the Humanoid's reward
+        needs it) and ``actuator_ctrlrange`` (the clipped control cost needs it).
         """
         unknown = sorted(set(options) - set(cls.option_values))
         if unknown:
@@ -91,7 +101,16 @@ class LocomotionEnv:
                 f"mujoco/{cls.name} has no option {', '.join(map(repr, unknown))}; "
                 f"valid options: {valid}"
             )
-        return cls._build(body_mass, **options)
+        control = cls.check_option("control_cost", options.pop("control_cost", "unclipped"))
+        env = cls._build(body_mass, **options)
+        if control == "clipped":
+            env.clip_ctrl_range = np.array(ctrl_range, dtype=np.float64)
+        return env
+
+    @classmethod
+    def xml_file_for(cls, options: dict[str, Any]) -> str:
+        """The asset the env with ``options`` simulates (only Walker2d's ``model`` changes it)."""
+        return cls.xml_file
 
     @classmethod
     def _build(cls, body_mass: np.ndarray, **options: Any) -> LocomotionEnv:
@@ -134,7 +153,10 @@ class LocomotionEnv:
         return None
 
     def control_cost(self, actions: np.ndarray) -> np.ndarray:
-        """[n] ``ctrl_cost_weight`` · |a|² of the actions as applied (unclipped, as data.ctrl)."""
+        """[n] ``ctrl_cost_weight`` · |a|² of the actions as given to data.ctrl (gymnasium), or
+        of the actions MuJoCo applied, clipped to the ctrlrange (``control_cost: clipped``)."""
+        if self.clip_ctrl_range is not None:
+            actions = np.clip(actions, self.clip_ctrl_range[:, 0], self.clip_ctrl_range[:, 1])
         return self.ctrl_cost_weight * np.sum(np.square(actions), axis=1)
 
     def contact_cost(self, sim: BatchSim, rows: np.ndarray) -> np.ndarray | None:
@@ -248,13 +270,33 @@ class Hopper(_PlanarWalker):
 
 
 class Walker2d(_PlanarWalker):
-    """``Walker2d-v5`` (its ``walker2d_v5.xml`` asset, with equal feet frictions)."""
+    """``Walker2d-v5`` (its ``walker2d_v5.xml`` asset, with both feet at friction 1.9).
+
+    Task option ``model``: ``"v5"``, or ``"v2"`` for gym's ``walker2d.xml`` (the asset of
+    Walker2d-v2/v3/v4, the paper's), whose right foot has friction 0.9; nothing else differs
+    between the two files.
+    """
 
     name = "Walker2d"
     xml_file = "walker2d_v5.xml"
     frame_skip = 4
     healthy_z_range = (0.8, 2.0)
     healthy_angle_range = (-1.0, 1.0)
+    option_values: ClassVar[dict[str, tuple[str, ...]]] = {
+        **LocomotionEnv.option_values,
+        "model": ("v5", "v2"),
+    }
+    XML_FILES: ClassVar[dict[str, str]] = {"v5": "walker2d_v5.xml", "v2": "walker2d.xml"}
+
+    @classmethod
+    def xml_file_for(cls, options: dict[str, Any]) -> str:
+        return cls.XML_FILES[cls.check_option("model", options.get("model", "v5"))]
+
+    @classmethod
+    def _build(cls, body_mass: np.ndarray, **options: Any) -> LocomotionEnv:
+        env = cls()
+        env.xml_file = cls.xml_file_for(options)
+        return env
 
 
 class Ant(_FallingEnv):
@@ -351,6 +393,7 @@ class Humanoid(_FallingEnv):
     healthy_z_range = (1.0, 2.0)
     reward_terms = (REWARD_SURVIVE, REWARD_FORWARD, REWARD_CTRL, REWARD_CONTACT)
     option_values: ClassVar[dict[str, tuple[str, ...]]] = {
+        **LocomotionEnv.option_values,
         "observation": ("v5", "v4"),
         "reward": ("v5", "v4"),
     }

@@ -26,8 +26,9 @@ class MujocoEpisodes:
 
     def __init__(self, env_name: str, **options: Any) -> None:
         env_class = ENVS[env_name]
-        self.model = load_model(env_class.xml_file)
-        self.env: LocomotionEnv = env_class.create(self.model.body_mass, **options)
+        self.model = load_model(env_class.xml_file_for(options))
+        self.env: LocomotionEnv = env_class.create(self.model.body_mass,
+                                                   self.model.actuator_ctrlrange, **options)
         self.sim = BatchSim(
             self.model, env_class.frame_skip, env_class.extra_fields, env_class.post_constraint
         )

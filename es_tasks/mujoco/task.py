@@ -32,8 +32,9 @@ from es_tasks.policies import make_policy
 class MujocoTask(Task):
     """``mujoco/<env_name>``: gymnasium's ``<env_name>-v5`` evaluated in batches.
 
-    ``options`` are the task options of the env (:mod:`es_tasks.mujoco.envs`); only the
-    Humanoid takes any (``observation``, ``reward``), the others reject every option.
+    ``options`` are the task options of the env (:mod:`es_tasks.mujoco.envs`): ``control_cost``
+    on every env, ``observation`` and ``reward`` on the Humanoid, ``model`` on Walker2d; any
+    other is rejected.
     """
 
     family = "mujoco"
@@ -105,27 +106,28 @@ class MujocoTask(Task):
 
 
 def make_swimmer(**options: Any) -> MujocoTask:
-    """``mujoco/Swimmer`` (Swimmer-v5; takes no options)."""
+    """``mujoco/Swimmer`` (Swimmer-v5; option ``control_cost``)."""
     return MujocoTask("Swimmer", **options)
 
 
 def make_hopper(**options: Any) -> MujocoTask:
-    """``mujoco/Hopper`` (Hopper-v5; takes no options)."""
+    """``mujoco/Hopper`` (Hopper-v5; option ``control_cost``)."""
     return MujocoTask("Hopper", **options)
 
 
 def make_half_cheetah(**options: Any) -> MujocoTask:
-    """``mujoco/HalfCheetah`` (HalfCheetah-v5; takes no options)."""
+    """``mujoco/HalfCheetah`` (HalfCheetah-v5; option ``control_cost``)."""
     return MujocoTask("HalfCheetah", **options)
 
 
 def make_walker2d(**options: Any) -> MujocoTask:
-    """``mujoco/Walker2d`` (Walker2d-v5; takes no options)."""
+    """``mujoco/Walker2d`` (Walker2d-v5; options ``control_cost`` and ``model``: ``"v2"`` is gym's
+    Walker2d-v2 asset, right foot friction 0.9)."""
     return MujocoTask("Walker2d", **options)
 
 
 def make_ant(**options: Any) -> MujocoTask:
-    """``mujoco/Ant`` (Ant-v5; takes no options)."""
+    """``mujoco/Ant`` (Ant-v5; option ``control_cost``)."""
     return MujocoTask("Ant", **options)
 
 

@@ -162,7 +162,8 @@ def test_bad_option_values_name_the_value_and_the_valid_ones(option: str, value)
     "name", ["Swimmer", "Hopper", "HalfCheetah", "Walker2d", "Ant", "Humanoid"]
 )
 def test_unknown_options_are_rejected_by_name(name: str) -> None:
-    valid = "observation, reward" if name == "Humanoid" else "none"
+    valid = {"Humanoid": "control_cost, observation, reward",
+             "Walker2d": "control_cost, model"}.get(name, "control_cost")
     bad = "obs" if name == "Humanoid" else "observation"
     with pytest.raises(
         ValueError, match=rf"mujoco/{name} has no option '{bad}'; valid options: {valid}"
