@@ -26,9 +26,23 @@ def test_shipped_studies_expand_with_the_papers_replication_counts():
                       "humanoid": 20, "double_pole": 200, "foraging": 120}
     assert not [r for r in runs if r.problem == "humanoid" and r.algorithm in ("cma_es", "xnes")]
     table3 = load_study(REPO / "studies/table3.yaml").runs(read_params)
-    assert {r.variant for r in table3} == {"standard", "no_weight_decay", "no_normalisation"}
+    cells = {(r.problem, r.variant) for r in table3}
+    assert {v for _, v in cells} == {"standard", "no_weight_decay", "no_normalisation",
+                                     "popsize_40", "popsize_100", "popsize_200", "popsize_500"}
+    # the standard's own population size is not run twice (40; HumanoidBullet 500)
+    assert ("hopper_bullet", "popsize_40") not in cells
+    assert ("hopper_bullet", "popsize_500") in cells
+    assert ("humanoid_bullet", "popsize_500") not in cells
+    assert ("humanoid_bullet", "popsize_40") in cells
+    assert len(table3) == 10 * 6 * 5  # 10 runs of six settings on five problems
+    popsize = {r.overrides.get("popsize") for r in table3 if r.variant == "popsize_200"}
+    assert popsize == {200} and {r.overrides.get("total_steps") for r in table3
+                                 if r.problem == "ant"} == {None}  # the params file's budget
     rewards = load_study(REPO / "studies/rewards.yaml").runs(read_params)
     assert {r.overrides.get("task_options") for r in rewards} == {None, "{reward: rl}"}
+    section5 = load_study(REPO / "studies/section5.yaml").runs(read_params)
+    assert len(section5) == 5 * 2 * 2 * 10  # robots × algorithms × rewards × seeds
+    assert {r.overrides["total_steps"] for r in section5} == {50_000_000}
 
 
 def test_run_ids_are_a_pure_function_of_the_cell():
