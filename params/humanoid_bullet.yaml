@@ -2,6 +2,10 @@
 # Table 4 prints 10 x 10^8 steps; Table 3 and section 5 say 1 x 10^8, which we use. 3 episodes.
 # ES reward: the authors' six-part function (evorobotpy2 f7e008b), es_variant: table3, with the
 # heading cost squared as their code has it; es_variant: text reads the paper literally.
+# Network and episodes are the paper's (2 x 256 tanh, 3 episodes: 81,681 parameters);
+# evorobotpy's xhumanoid/humanoid.ini has 1 x 64 on 1 episode (3,985), whose ten committed runs
+# post-evaluate at 931 +- 736, not Table 3's 1867 +- 308 (docs/fidelity.md, row 16). The .ini's
+# network: policy:='{hidden: [64]}' episodes:=1
 # protocol: paper runs what the authors' code did where it differs from the textbook
 # (protocol:=standard for the textbook; es_optimizer/run/protocol.py and docs/fidelity.md list
 # every difference). popsize is left to Table 4: 40 (500 for the humanoids) for OpenAI-ES, and
