@@ -1,7 +1,9 @@
-# Section 5 of the paper: OpenAI-ES on the PyBullet problems with the reward designed for ES
-# (the params files') and with the original reward designed for RL, 10 runs each; the report's
-# Table 3 compares rl against es, its curves are Figures 2 and 4 (reward), and every run's final
-# test records the distance travelled (distance_m) beside the reward. Reduced, e.g.:
+# Section 5 of the paper, OpenAI-ES alone: the PyBullet problems with the reward designed for
+# ES (the params files') and with the original reward designed for RL, 10 runs each; the
+# report's Table 1 compares the runs within each reward, its behaviour table across rewards by
+# the distance travelled (distance_m), its Figures 2-5 the reward and the distance over
+# training, one figure per reward. studies/section5.yaml is the whole section, PPO included.
+# Reduced, e.g.:
 #   es-experiment studies/rewards.yaml --scale 0.01
 # and report it with: es-report studies/rewards
 name: rewards
