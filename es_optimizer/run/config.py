@@ -42,6 +42,9 @@ PARAMETERS: list[ParamSpec] = [
               "(unset: the protocol's; 0: the best training candidate is the run's best)", int),
     ParamSpec("evaluate_centre", None, "also evaluate the centre each generation; it competes "
               "for post-evaluation (unset: the protocol's)", bool),
+    ParamSpec("centre_after_update", None, "evaluate the centre after the algorithm's update "
+              "(the new centre, on the generation's episodes) instead of the one the "
+              "candidates were sampled around (unset: the protocol's)", bool),
     ParamSpec("shared_episodes", None, "every candidate of a generation sees the same episodes "
               "(unset: the protocol's; false: each candidate its own)", bool),
     ParamSpec("final_test_episodes", None, "episodes of the final test of the best policy on "
@@ -120,6 +123,7 @@ class RunConfig:
     recorder_timeout_s: float
     sigma: float | None = None
     pipeline_depth: int = 1
+    centre_after_update: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_yaml(self) -> str:
@@ -258,6 +262,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         recorder_timeout_s=float(values["recorder_timeout_s"]),
         sigma=values.get("sigma"),
         pipeline_depth=int(values["pipeline_depth"]),
+        centre_after_update=bool(unset_or("centre_after_update", chosen.centre_after_update)),
     )
     for name in ("popsize", "total_steps", "episodes", "max_steps"):
         _positive(name, getattr(config, name))

@@ -4,11 +4,15 @@
 ``conclude()`` takes every candidate's results (however they were produced), merges the
 observation statistics in candidate order, tells the algorithm and picks the champion to
 post-evaluate; ``record_post_eval()`` keeps the best post-evaluated policy, the run's result.
+Where the centre is evaluated after the update (``centre_after_update``, the authors'
+salimans.py), the champion is settled in between: ``centre_evaluation()`` gives the new centre
+and its episodes, ``settle_centre()`` weighs its result against the best candidate.
 The optimizer node and the single-process benchmark drive exactly this class.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,7 +27,7 @@ from es_optimizer.run.config import RunConfig
 from es_optimizer.run.post_eval import EpisodeResults
 from es_optimizer.run.records import BestPolicy, StatsRow
 from es_tasks import policies
-from es_tasks.base import BatchResult, Normaliser, Task
+from es_tasks.base import GENOME_DTYPE, BatchResult, EvalConditions, Normaliser, Task
 from es_tasks.normaliser import RunningStats
 
 STATE_VERSION = 3  # 2: no per-generation history (it lives in the bag); 3: typed best policy
@@ -99,6 +103,7 @@ class Champion:
     source: str  # "centre" or "candidate <id>"
     candidate_id: int  # its id in the generation (λ for the centre)
     best_candidate_abs_mean: float  # mean |w| of the generation's best candidate (Table 2)
+    centre_fitness: float = math.nan  # the evaluated centre's fitness (nan: not evaluated)
 
 
 class Evolution:
@@ -125,9 +130,15 @@ class Evolution:
     def done(self) -> bool:
         return self.config.run_over(self.steps_used, self.generation)
 
+    @property
+    def centre_after_update(self) -> bool:
+        """The centre is evaluated after the update, apart from the generation's candidates."""
+        return self.config.evaluate_centre and self.config.centre_after_update
+
     def plan(self) -> GenerationPlan:
         batch = self.algorithm.ask()
-        ids = list(range(batch.num_candidates + (1 if self.config.evaluate_centre else 0)))
+        in_batch = self.config.evaluate_centre and not self.centre_after_update
+        ids = list(range(batch.num_candidates + (1 if in_batch else 0)))
         c = self.config
         if c.shared_episodes:
             episode_seeds = seeds.episode_seeds(c.seed, self.generation, c.episodes)
@@ -160,11 +171,40 @@ class Evolution:
         abs_mean = float(np.abs(best.astype(np.float64)).mean())
         champion = Champion(best, float(results.fitness[best_id]), f"candidate {best_id}",
                             best_id, abs_mean)
-        if self.config.evaluate_centre and results.fitness[lam] > champion.fitness:
-            champion = Champion(build_candidates(plan.batch, [lam])[0],
-                                float(results.fitness[lam]), "centre", lam, abs_mean)
+        if len(plan.candidate_ids) > lam:
+            centre_fitness = float(results.fitness[lam])
+            champion = dataclasses.replace(champion, centre_fitness=centre_fitness)
+            if centre_fitness > champion.fitness:
+                champion = Champion(build_candidates(plan.batch, [lam])[0], centre_fitness,
+                                    "centre", lam, abs_mean, centre_fitness)
         self.generation += 1
         return champion
+
+    def centre_evaluation(self, plan: GenerationPlan) -> tuple[np.ndarray, EvalConditions]:
+        """After ``conclude(plan)``: the centre the update made, and the conditions it is
+        evaluated on — the episodes and noise stream id λ has in ``plan`` (so, on shared
+        episodes, the candidates' own). Its episodes feed no observation statistics."""
+        c, lam = self.config, plan.batch.num_candidates
+        episode_seeds = (plan.episode_seeds if c.shared_episodes else
+                         seeds.candidate_episode_seeds(c.seed, plan.generation, [lam],
+                                                       c.episodes)[0])
+        conditions = EvalConditions(
+            episode_seeds=episode_seeds,
+            noise_keys=seeds.noise_keys(c.seed, plan.generation, [lam]),
+            max_steps=c.max_steps, action_noise=c.action_noise, normaliser=plan.normaliser)
+        return np.asarray(self.algorithm.centre, dtype=GENOME_DTYPE), conditions
+
+    def settle_centre(self, plan: GenerationPlan, champion: Champion,
+                      centre: EpisodeResults) -> Champion:
+        """Count the centre's episodes and let it take the champion's place if it did better
+        than the best candidate (the authors' ``centroidfit > fitness[best]``)."""
+        self.steps_used += self.budget_of(centre.steps)
+        genome, _ = self.centre_evaluation(plan)
+        fitness = centre.fitness
+        if fitness > champion.fitness:
+            return Champion(genome, fitness, "centre", plan.batch.num_candidates,
+                            champion.best_candidate_abs_mean, fitness)
+        return dataclasses.replace(champion, centre_fitness=fitness)
 
     def budget_of(self, episode_steps: np.ndarray) -> int:
         """What episodes of these lengths cost: their steps, or their number where the task
@@ -230,8 +270,7 @@ class Evolution:
             fitness_best=float(results.fitness[:lam].max()),
             fitness_mean=float(results.fitness[:lam].mean()),
             fitness_best_ever=best_fitness_ever,
-            centre_fitness=float(results.fitness[lam]) if self.config.evaluate_centre
-            else math.nan,
+            centre_fitness=champion.centre_fitness,
             post_eval_fitness=post.fitness if post is not None else math.nan,
             post_eval_best=self.best.fitness if self.best else math.nan,
             centre_abs_weight_mean=float(np.abs(plan.batch.centre).mean()),

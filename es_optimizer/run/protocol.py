@@ -25,6 +25,9 @@ episodes per candidate        task's: own episodes per         shared by the gen
                               (``sameenvcond = 0``), shared on
                               double pole and foraging
 evaluate the centre           task's (EME MuJoCo: no)          yes
+centre evaluated              task's: after the update on the  before it (the centre the
+                              double pole (EME salimans.py),   candidates were sampled
+                              before it elsewhere (ER)         around)
 post-evaluation episodes      task's (EME nttrials: MuJoCo 0,  3
                               Humanoid 10, double pole 500;
                               ER: 3; foraging 20)
@@ -60,6 +63,7 @@ class ProtocolDefaults:
     shared_episodes: bool
     post_eval_episodes: int
     fixed_post_eval_seeds: bool
+    centre_after_update: bool = False
 
 
 def defaults(protocol: str, algorithm: str, settings: dict[str, Any]) -> ProtocolDefaults:
@@ -81,4 +85,5 @@ def defaults(protocol: str, algorithm: str, settings: dict[str, Any]) -> Protoco
         shared_episodes=bool(settings.get("shared_episodes", True)),
         post_eval_episodes=int(settings.get("post_eval_episodes", STANDARD_POST_EVAL_EPISODES)),
         fixed_post_eval_seeds=True,
+        centre_after_update=bool(settings.get("centre_after_update", False)),
     )

@@ -14,7 +14,11 @@ from es_optimizer.evolve_cli import read_params
 from es_optimizer.run import seeds
 from es_optimizer.run.config import PARAMETERS, ConfigError, resolve
 from es_optimizer.run.evolution import Evolution
-from es_optimizer.run.post_eval import final_test_conditions, post_eval_conditions
+from es_optimizer.run.post_eval import (
+    EpisodeResults,
+    final_test_conditions,
+    post_eval_conditions,
+)
 from es_optimizer.run.work import candidate_conditions, evaluate, work_of
 from es_tasks import EvalConditions, policies
 
@@ -260,3 +264,40 @@ def test_swarm_candidates_with_own_episodes_match_their_shared_twins():
         shared = task.evaluate(genomes[i:i + 1], spec, EvalConditions(rows[i], [i], 100))
         np.testing.assert_array_equal(own.episode_returns[i], shared.episode_returns[0])
         np.testing.assert_array_equal(own.behaviour[i], shared.behaviour[0])
+
+
+def test_the_centre_evaluated_after_the_update_is_the_new_centre_on_the_candidates_episodes():
+    """EME salimans.py:142-155: `center += dCenter`, then the centre is evaluated on the
+    generation's episodes and takes the post-evaluation's place if it beats the best sample."""
+    config, task = config_of("double_pole", popsize=6, episodes=3, max_steps=60,
+                             centre_after_update=True, post_eval_episodes=2)
+    evolution = Evolution(config, task)
+    plan = evolution.plan()
+    assert plan.candidate_ids == list(range(6))  # the centre is not in the batch
+    results = evolution.new_results(plan)
+    work = work_of(config, plan)
+    results.store_batch(plan.candidate_ids, evaluate(task, work, plan.candidate_ids))
+    before = evolution.steps_used
+    champion = evolution.conclude(plan, results)
+    genome, conditions = evolution.centre_evaluation(plan)
+    following = evolution.plan()
+    np.testing.assert_array_equal(genome, following.batch.centre.astype(np.float32))
+    assert not np.array_equal(genome, plan.batch.centre.astype(np.float32))
+    np.testing.assert_array_equal(conditions.episode_seeds, plan.episode_seeds)
+    np.testing.assert_array_equal(conditions.noise_keys, seeds.noise_keys(config.seed, 0, [6]))
+    centre = EpisodeResults.of_batch(task.evaluate(genome[None], config.policy, conditions))
+    settled = evolution.settle_centre(plan, champion, centre)
+    assert evolution.steps_used == before + results.episode_steps.sum() + centre.steps.sum()
+    assert settled.centre_fitness == centre.fitness
+    if centre.fitness > champion.fitness:
+        assert settled.source == "centre" and np.array_equal(settled.genome, genome)
+    else:
+        assert settled.source == champion.source
+    # a centre that beats every candidate is the champion; one that does not is not
+    better = EpisodeResults(np.full(3, champion.fitness + 1), np.full(3, 5), np.zeros((3, 0)))
+    worse = EpisodeResults(np.full(3, champion.fitness - 1), np.full(3, 5), np.zeros((3, 0)))
+    assert evolution.settle_centre(plan, champion, better).source == "centre"
+    assert evolution.settle_centre(plan, champion, worse).genome is champion.genome
+    row = evolution.stats_row(plan, results, settled, None, wall_s=1.0, evaluators_alive=1,
+                              stamp=0.0)
+    assert row.centre_fitness == centre.fitness
