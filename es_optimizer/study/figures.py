@@ -23,7 +23,7 @@ import numpy as np
 from es_optimizer.study import paper
 from es_optimizer.study.results import RunResult, complete
 from es_optimizer.study.stats import Band, bootstrap_band
-from es_optimizer.study.tables import ordered_problems, problem_labels
+from es_optimizer.study.tables import ordered_problems, problem_labels, variant_order
 
 UNIT_WORDS = {"steps": "environment steps", "episodes": "episodes"}
 #: The paper's figures of each reward function: (reward over training, distance over training).
@@ -99,7 +99,7 @@ def curves_figure(results: list[RunResult], measure: str, line_of: Callable[[Run
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(f"{title} (mean, 90 % bootstrapped CI)", fontsize=10)
     fig.tight_layout()
     fig.savefig(target, format="png")
     return target
@@ -120,7 +120,8 @@ def panel_bands(results: list[RunResult], measure: str,
 
 def _line_order(runs: list[RunResult], line_of: Callable[[RunResult], str], name: str) -> tuple:
     first = next(r for r in runs if line_of(r) == name)
-    return (paper.algorithm_order(first.algorithm), first.variant, name)
+    variants = variant_order({r.variant for r in runs})
+    return (paper.algorithm_order(first.algorithm), variants.index(first.variant), name)
 
 
 def final_figure(results: list[RunResult], problem: str, column_of: Callable[[RunResult], str],
@@ -176,13 +177,15 @@ def paper_figures(results: list[RunResult], out: Path) -> list[Figure]:
             for measure, number in zip(("reward", "distance"), numbers or (None, None),
                                        strict=True):
                 what = "Reward" if measure == "reward" else "Distance travelled toward the target"
-                title = (f"{f'Figure {number} — ' if number else ''}{what} during training "
-                         f"with {words}; mean and 90 % bootstrapped CI of the mean")
-                path = curves_figure(sub, measure, line, title,
+                number_text = f"Figure {number} — " if number else ""
+                short = f"{number_text}{what.split(' travelled')[0]}, {_short_reward(reward)}"
+                caption = (f"{number_text}{what} during training with {words}; mean and 90 % "
+                           f"bootstrapped CI of the mean over the complete runs (n)")
+                path = curves_figure(sub, measure, line, short,
                                      out / f"figure_{measure}_{reward or 'none'}.png",
                                      section5=True)
                 if path:
-                    figures.append(Figure(path, title))
+                    figures.append(Figure(path, caption))
         return figures
     several = len({r.variant for r in runs}) > 1
 
@@ -194,11 +197,17 @@ def paper_figures(results: list[RunResult], out: Path) -> list[Figure]:
     for measure in ("reward", "distance"):
         what = "Reward" if measure == "reward" else "Distance travelled toward the target"
         prefix = "Figure 1 — " if table1_tasks and measure == "reward" else ""
-        title = f"{prefix}{what} during training; mean and 90 % bootstrapped CI of the mean"
-        path = curves_figure(runs, measure, column, title, out / f"figure_{measure}.png")
+        caption = (f"{prefix}{what} during training; mean and 90 % bootstrapped CI of the "
+                   "mean over the complete runs (n)")
+        path = curves_figure(runs, measure, column, f"{prefix}{what.split(' travelled')[0]}",
+                             out / f"figure_{measure}.png")
         if path:
-            figures.append(Figure(path, title))
+            figures.append(Figure(path, caption))
     return figures
+
+
+def _short_reward(reward: str) -> str:
+    return paper.VARIANT_NAMES.get(reward, f"reward {reward or '-'}")
 
 
 def final_figures(results: list[RunResult], out: Path) -> list[Figure]:

@@ -148,12 +148,14 @@ def _grouped(runs: list[RunResult], value: str) -> dict[tuple[str, str], dict[st
 
 def _row_order(runs: list[RunResult]) -> list[tuple[str, str]]:
     problems = ordered_problems(runs)
-    variants = _variant_order({r.variant for r in runs})
+    variants = variant_order({r.variant for r in runs})
     present = {(r.problem, r.variant) for r in runs}
     return [(p, v) for p in problems for v in variants if (p, v) in present]
 
 
-def _variant_order(variants: set[str]) -> list[str]:
+def variant_order(variants: set[str]) -> list[str]:
+    """The standard first, then the paper's ablations, the other variants, the population sizes
+    by size."""
     named = list(paper.VARIANT_NAMES)
     return sorted(variants, key=lambda v: (v not in BASELINES, paper.popsize_of(v) is not None,
                                            named.index(v) if v in named else len(named),
@@ -289,7 +291,7 @@ def table3(results: list[RunResult]) -> tuple[Table | None, list[dict]]:
         reward[key] = r.reward
         if r.variant == baseline:
             popsize_of_run[(r.algorithm, r.problem)] = r.popsize
-    variants = [v for v in _variant_order({r.variant for r in runs}) if v != baseline]
+    variants = [v for v in variant_order({r.variant for r in runs}) if v != baseline]
     ablations = [v for v in variants if paper.popsize_of(v) is None]
     sizes = sorted({paper.popsize_of(v) for v in variants if paper.popsize_of(v) is not None}
                    | ({n for n in popsize_of_run.values() if n}
@@ -379,7 +381,7 @@ def behaviour_table(results: list[RunResult]) -> tuple[Table | None, list[dict]]
     order: dict[str, tuple] = {}
     for r in runs:
         column = column_label(r.algorithm, r.variant, several)
-        order[column] = (paper.algorithm_order(r.algorithm), _variant_order(
+        order[column] = (paper.algorithm_order(r.algorithm), variant_order(
             {x.variant for x in runs}).index(r.variant))
         for measure, value in r.final_behaviour.items():
             grouped[(r.problem, measure)][column].append(value)
