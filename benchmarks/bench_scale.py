@@ -436,14 +436,14 @@ CATEGORIES = (
     ("RequestWork callback", ("on_request_work",)),
     ("SubmitResults callback", ("on_submit_results",)),
     ("heartbeat callback", ("on_status",)),
-    ("post-evaluation loop", ("evaluate_spread", "ready_evaluators", "post_eval_takers")),
+    ("post-evaluation loop", ("spread.py:poll", "spread.py:ready", "spread.py:takers")),
     ("waiting in rcl_wait", ("wait_for_ready_callbacks", "_wait_for_ready_callbacks")),
     ("checkpoint", ("checkpoint",)),
     ("plan + conclude (algorithm)", ("evolution.py:plan", "evolution.py:conclude")),
 )
 DETAIL = ("offer_work", "grant", "release_holder", "alive", "admit", "submission", "check",
-          "sign", "tick", "expire", "dead", "waiting", "service_is_ready", "_client",
-          "take_evaluation", "get_logger", "warning", "info", "ready_evaluators",
+          "sign", "tick", "expire", "dead", "waiting", "service_is_ready", "__call__",
+          "_take", "get_logger", "warning", "info", "ready",
           "create_client", "service_send_response", "keep_going")
 
 

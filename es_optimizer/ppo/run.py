@@ -8,11 +8,11 @@ run's best policy, re-tested by the same final test. A run's budget counts the e
 trained on (SB3's ``num_timesteps``, the x-axis of PPO learning curves); the held-out
 evaluations are measurements and are not charged to it.
 
-:class:`PPORun` is what the PPO optimizer node (``es_optimizer.ppo_node``) drives; it exposes
-the attributes the node's shared code reads from an :class:`~es_optimizer.run.evolution.Evolution`
-(``num_params``, ``generation``, ``steps_used``, ``best``, ``done``, ``state_dict``).
-:func:`train_here` runs a whole PPO run in this process, with the held-out evaluation done
-here too.
+:class:`PPORun` is what the optimizer node drives through
+:class:`es_optimizer.ppo.driver.PPODriver`; it is the run's state the node reports
+(:class:`es_optimizer.run.driver.RunState`: ``num_params``, ``generation``, ``steps_used``,
+``best``). :func:`train_here` runs a whole PPO run in this process, with the held-out
+evaluation done here too.
 """
 
 from __future__ import annotations

@@ -9,10 +9,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from es_optimizer.run.config import RunConfig
-from es_optimizer.run.evolution import Evolution
 from es_optimizer.run.records import FinalTest, StatsRow
+
+if TYPE_CHECKING:
+    from es_optimizer.run.driver import RunState
 
 #: Seconds between two "waiting for evaluators" lines.
 WAIT_LOG_INTERVAL_S = 5.0
@@ -60,11 +63,11 @@ class ProgressLog:
                  f"{test.selection_fitness:.6g}): {test.fitness:.6g} ± {test.fitness_std:.3g} "
                  f"over {test.episodes} fresh episodes; mean |w| {test.abs_weight_mean:.4g}")
 
-    def finished(self, evolution: Evolution, run_dir: Path, now: float) -> None:
+    def finished(self, run: RunState, run_dir: Path, now: float) -> None:
         if self._last_row is not None:
             self.generation(self._last_row, now, force=True)
-        best = evolution.best
-        self.log(f"finished {self.config.run_id}: {evolution.generation} generations, "
-                 f"{evolution.steps_used} steps; best post-evaluated reward "
+        best = run.best
+        self.log(f"finished {self.config.run_id}: {run.generation} generations, "
+                 f"{run.steps_used} steps; best post-evaluated reward "
                  f"{best.fitness if best else float('nan'):.6g} (generation "
                  f"{best.generation if best else '-'}); results in {run_dir}")

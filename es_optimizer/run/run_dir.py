@@ -83,9 +83,20 @@ class RunDirectory:
         elif self.checkpoint_path.exists():
             raise ConfigError(f"run directory {self.path} already holds a run; pass "
                               f"resume:=true to continue it or choose another run_id")
+        self._write_config(config)
+        return evolution
+
+    def open_fresh(self, config: RunConfig, kind: str) -> None:
+        """A run of ``kind`` that cannot resume (PPO: its envs' mid-episode states are not
+        saved): refuse a directory that already holds a run, whatever ``config.resume`` says."""
+        if self.checkpoint_path.exists():
+            raise ConfigError(f"run directory {self.path} already holds a run; choose "
+                              f"another run_id (a {kind} run does not resume)")
+        self._write_config(config)
+
+    def _write_config(self, config: RunConfig) -> None:
         self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "config.yaml").write_text(config.as_yaml())
-        return evolution
 
     def checkpoint(self, evolution: Evolution) -> None:
         self.checkpoint_state(evolution.state_dict())

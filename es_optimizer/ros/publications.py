@@ -1,0 +1,80 @@
+"""What an optimizer publishes and saves, in the order the recorder and a resumed run need.
+
+A finished generation's best policy (when it improved) goes out before its statistics, because
+the recorder closes a bag piece on the statistics; its messages are kept for the recorder
+(:class:`~es_optimizer.ros.recorder_link.RecorderLink`) before its checkpoint is written, so
+every checkpointed generation can be re-sent to a recorder that missed it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+
+from es_interfaces.msg import FinalTest, Generation, GenerationStats, Policy
+from es_optimizer.ros import convert, names
+from es_optimizer.ros.qos import LATCHED, RECENT, STREAM
+from es_optimizer.ros.recorder_link import RecorderLink
+from es_optimizer.run.config import RunConfig
+from es_optimizer.run.driver import Outcome
+from es_optimizer.run.outbox import Outbox
+from es_optimizer.run.post_eval import EpisodeResults
+from es_optimizer.run.records import FinalTest as FinalTestRecord
+from es_optimizer.run.run_dir import RunDirectory
+from es_optimizer.run.work import GenerationWork
+from es_tasks.base import Task
+
+
+class Publications:
+    """The run's publishers, its recorder link (when it waits for a recorder) and its run
+    directory's writes."""
+
+    def __init__(self, node: Node, config: RunConfig, task: Task, run_dir: RunDirectory,
+                 sign: Callable[[Any], Any], spin: Callable[[float], None]) -> None:
+        self.task, self.run_dir, self.sign = task, run_dir, sign
+        self.publishers_by_topic = {
+            topic: (node.create_publisher(kind, topic, qos), kind) for topic, kind, qos in (
+                (names.GENERATION, Generation, RECENT), (names.STATS, GenerationStats, STREAM),
+                (names.BEST, Policy, RECENT))}
+        self.pub_final = node.create_publisher(FinalTest, names.FINAL_TEST, LATCHED)
+        self.recorder: RecorderLink | None = None
+        if config.wait_for_recorder:
+            outbox = Outbox(run_dir.path / "outbox", run_dir.writes)
+            self.recorder = RecorderLink(node, config.run_id, outbox, config.recorder_timeout_s,
+                                         spin, self.publishers_by_topic)
+
+    def publish(self, topic: str, msg: Any) -> None:
+        """Sign and publish one of the run's messages (and note it for the recorder link)."""
+        self.sign(msg)
+        self.publishers_by_topic[topic][0].publish(msg)
+        if self.recorder is not None:
+            self.recorder.published(topic, msg)
+
+    def generation(self, work: GenerationWork) -> None:
+        self.publish(names.GENERATION, convert.generation_msg(work, time.time()))
+
+    def holds(self, generation: int) -> bool:
+        """Whether ``generation`` must stay open until the recorder has it (the first)."""
+        return self.recorder is not None and self.recorder.holds_first_generation(generation)
+
+    def finished(self, done: Outcome, post: EpisodeResults | None) -> None:
+        """A finished generation: best policy, statistics, checkpoint."""
+        if done.improved:  # before the stats: the recorder closes a bag piece on the stats
+            self.publish(names.BEST, convert.policy_msg(done.best, time.time()))
+            self.run_dir.save_best(done.best, self.task)
+        behaviour_names = tuple(self.task.behaviour_names)
+        self.publish(names.STATS, convert.stats_msg(
+            done.row, done.fitness, done.behaviour, behaviour_names,
+            post.mean_behaviour if post is not None else np.zeros(len(behaviour_names))))
+        if self.recorder is not None:
+            self.recorder.generation_done(done.generation)
+        self.run_dir.checkpoint_state(done.state)
+
+    def final_test(self, test: FinalTestRecord) -> None:
+        """The run's result: /es/final_test and ``final_test.yaml``."""
+        self.pub_final.publish(self.sign(convert.final_test_msg(test)))
+        self.run_dir.save_final_test(test)
