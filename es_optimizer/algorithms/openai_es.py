@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 
 from es_optimizer.algorithms.base import CandidateBatch
-from es_optimizer.algorithms.noise import DEFAULT_SIZE, NoiseTable, get_table
 from es_optimizer.algorithms.options import Option, choice, integer, real
 from es_optimizer.algorithms.ranking import centred_ranks
-from es_optimizer.algorithms.strategy import EvolutionStrategy, common_options
+from es_optimizer.algorithms.seeded import NOISE_OPTIONS, SeededStrategy
+from es_optimizer.algorithms.strategy import common_options
 
 
-class OpenAIES(EvolutionStrategy):
+class OpenAIES(SeededStrategy):
     """Mirrored-sampling natural-gradient ES with Adam and weight decay."""
 
     name = "openai_es"
@@ -38,8 +38,7 @@ class OpenAIES(EvolutionStrategy):
         "epsilon": Option(1e-8, real(0.0, low_open=True), "Adam ε"),
         "weight_decay": Option(0.005, real(0.0), "coefficient of θ added to the Adam input"),
         "ties": Option("ordinal", choice("ordinal", "average"), "rank ties (see module doc)"),
-        "noise_table_size": Option(DEFAULT_SIZE, integer(1, 2**34), "float32 noise entries"),
-        "noise_seed": Option(None, integer(0, 2**63 - 1), "noise table seed (default: seed)"),
+        **NOISE_OPTIONS,
     }
 
     def default_popsize(self) -> int:
@@ -51,12 +50,7 @@ class OpenAIES(EvolutionStrategy):
         for beta in ("beta1", "beta2"):
             if opts[beta] >= 1.0:
                 raise ValueError(f"{self.name}: option {beta!r} must be in [0, 1), got 1.0")
-        if opts["noise_table_size"] < self.num_params:
-            raise ValueError(
-                f"{self.name}: option 'noise_table_size' must be >= num_params "
-                f"({self.num_params}), got {opts['noise_table_size']}"
-            )
-        self.noise_seed = opts["seed"] if opts["noise_seed"] is None else opts["noise_seed"]
+        self._setup_noise()
         self.pairs = self.popsize // 2
         x0 = opts["x0"]
         self._theta = np.zeros(self.num_params) if x0 is None else x0.copy()
@@ -66,25 +60,9 @@ class OpenAIES(EvolutionStrategy):
         self.gradient: np.ndarray | None = None  # g of the last update (diagnostics, tests)
         self.adam_input: np.ndarray | None = None  # −g + weight_decay·θ of the last update
 
-    @property
-    def table(self) -> NoiseTable:
-        """The shared noise table (built on first use, cached per process)."""
-        return get_table(self.noise_seed, self.options["noise_table_size"])
-
     def _sample(self) -> tuple[CandidateBatch, dict[str, Any]]:
-        indices = self.table.sample_indices(self.rng, self.pairs, self.num_params)
-        batch = CandidateBatch(
-            generation=self.generation,
-            num_candidates=self.popsize,
-            num_params=self.num_params,
-            centre=self._theta.copy(),
-            sigma=np.array([self.options["sigma"]]),
-            mirrored=True,
-            noise_seed=self.noise_seed,
-            noise_table_size=self.options["noise_table_size"],
-            noise_indices=indices,
-        )
-        return batch, {}
+        return self._seeded_batch(self.pairs, self._theta, np.array([self.options["sigma"]]),
+                                  mirrored=True)
 
     def _update(self, batch: CandidateBatch, extra: dict[str, Any], fitness: np.ndarray) -> None:
         opts = self.options

@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 
 from es_optimizer.algorithms.base import CandidateBatch
-from es_optimizer.algorithms.noise import DEFAULT_SIZE, NoiseTable, get_table
-from es_optimizer.algorithms.options import Option, boolean, integer, real
+from es_optimizer.algorithms.options import Option, boolean, real
 from es_optimizer.algorithms.ranking import best_first, linear_rank_weights
-from es_optimizer.algorithms.strategy import EvolutionStrategy, common_options
+from es_optimizer.algorithms.seeded import NOISE_OPTIONS, SeededStrategy
+from es_optimizer.algorithms.strategy import common_options
 
 
-class SNES(EvolutionStrategy):
+class SNES(SeededStrategy):
     """Diagonal-covariance natural evolution strategy on a shared noise table."""
 
     name = "snes"
@@ -42,18 +42,12 @@ class SNES(EvolutionStrategy):
         "authors_centre_step": Option(False, boolean(), "centre step without σ (authors' code)"),
         "authors_tie_order": Option(False, boolean(), "among equal fitness the later candidate "
                                     "ranks higher (the authors' ascending sort)"),
-        "noise_table_size": Option(DEFAULT_SIZE, integer(1, 2**34), "float32 noise entries"),
-        "noise_seed": Option(None, integer(0, 2**63 - 1), "noise table seed (default: seed)"),
+        **NOISE_OPTIONS,
     }
 
     def _setup(self) -> None:
         opts, n = self.options, self.num_params
-        if opts["noise_table_size"] < n:
-            raise ValueError(
-                f"{self.name}: option 'noise_table_size' must be >= num_params ({n}), "
-                f"got {opts['noise_table_size']}"
-            )
-        self.noise_seed = opts["seed"] if opts["noise_seed"] is None else opts["noise_seed"]
+        self._setup_noise()
         self.eta_mu = opts["eta_mu"]
         default_eta = (3.0 + np.log(n)) / (5.0 * np.sqrt(n))
         self.eta_sigma = default_eta if opts["eta_sigma"] is None else opts["eta_sigma"]
@@ -61,25 +55,8 @@ class SNES(EvolutionStrategy):
         self._mu = np.zeros(n) if opts["x0"] is None else opts["x0"].copy()
         self._sigma = np.full(n, opts["sigma"])
 
-    @property
-    def table(self) -> NoiseTable:
-        """The shared noise table (built on first use, cached per process)."""
-        return get_table(self.noise_seed, self.options["noise_table_size"])
-
     def _sample(self) -> tuple[CandidateBatch, dict[str, Any]]:
-        indices = self.table.sample_indices(self.rng, self.popsize, self.num_params)
-        batch = CandidateBatch(
-            generation=self.generation,
-            num_candidates=self.popsize,
-            num_params=self.num_params,
-            centre=self._mu.copy(),
-            sigma=self._sigma.copy(),
-            mirrored=False,
-            noise_seed=self.noise_seed,
-            noise_table_size=self.options["noise_table_size"],
-            noise_indices=indices,
-        )
-        return batch, {}
+        return self._seeded_batch(self.popsize, self._mu, self._sigma.copy(), mirrored=False)
 
     def _update(self, batch: CandidateBatch, extra: dict[str, Any], fitness: np.ndarray) -> None:
         assert batch.noise_indices is not None
