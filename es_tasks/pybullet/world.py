@@ -32,6 +32,7 @@ import numpy as np
 import pybullet
 import pybullet_data
 
+from es_tasks.pybullet.pairwise import numpy_sum_array
 from es_tasks.pybullet.robots import FallRule, RobotSpec
 from es_tasks.streams import _uniforms_of_seeds  # the kernel of seeded_uniforms
 
@@ -52,38 +53,14 @@ _LIMIT_F32 = float(np.float32(0.99))  # "at a limit": |scaled position| > 0.99 i
 
 
 def numpy_sum(values: list[float]) -> float:
-    """``np.add.reduce`` of a float64 array of ``values``, bit for bit, in Python floats.
+    """``np.add.reduce`` of a float64 array of ``values``, bit for bit, as a Python float.
 
-    NumPy sums a 1-D reduction pairwise: fewer than 8 values left to right from 0.0, else
-    8 interleaved partial sums combined as a tree, the remainder added last; blocks beyond
-    128 values are split in halves (checked against NumPy in test_locomotion_speedups.py).
+    NumPy sums a 1-D reduction pairwise (:func:`~es_tasks.pybullet.pairwise.numpy_sum_array`,
+    the one implementation the compiled step uses too; checked against NumPy in
+    test_locomotion_speedups.py); called here where the step runs in Python.
     """
-    n = len(values)
-    if n < 8:
-        total = 0.0
-        for v in values:
-            total += v
-        return total
-    if n > 128:
-        half = n // 2
-        half -= half % 8
-        return numpy_sum(values[:half]) + numpy_sum(values[half:])
-    r0, r1, r2, r3, r4, r5, r6, r7 = values[:8]
-    i, stop = 8, n - n % 8
-    while i < stop:
-        r0 += values[i]
-        r1 += values[i + 1]
-        r2 += values[i + 2]
-        r3 += values[i + 3]
-        r4 += values[i + 4]
-        r5 += values[i + 5]
-        r6 += values[i + 6]
-        r7 += values[i + 7]
-        i += 8
-    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    for v in values[stop:]:
-        total += v
-    return 0.0 + total  # the reduction starts from +0.0: a zero sum is +0.0, as NumPy's
+    array = np.asarray(values, dtype=np.float64)
+    return float(numpy_sum_array(array, 0, array.size))
 
 
 def _all_finite_clipped(values: list[float]) -> bool:
