@@ -61,9 +61,9 @@ def measure(processes: int, nodes: int, rounds: int) -> dict:
     from rclpy.executors import SingleThreadedExecutor
 
     from es_interfaces.srv import Evaluate
+    from es_optimizer.evaluation import task_for
     from es_optimizer.ros import convert
     from es_optimizer.ros.qos import SERVICE
-    from es_optimizer.run.work import task_for
     from es_tasks import policies
     from es_tasks.base import EvalConditions
 

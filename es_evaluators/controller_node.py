@@ -1,7 +1,7 @@
 """``controller`` node: runs an evolved policy on a robot's topics (docs/deploy.md).
 
 Loads a policy from a run directory (``runs/<id>/``), its ``best_policy.yaml``, or a bag alone
-(its last ``/es/best``; see :func:`es_evaluators.deploy.load_policy_source`), subscribes to
+(its last ``/es/best``; see :func:`es_optimizer.controller.load_policy_source`), subscribes to
 observations and publishes the commands the network computes from them — normaliser
 (clip ±5) and recurrent state included, exactly as during evolution but without action noise.
 
@@ -35,15 +35,17 @@ from std_msgs.msg import Empty, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from es_evaluators.deploy import (
-    Controller,
-    DeployError,
     JointStateMap,
-    ObservationError,
     Watchdog,
     default_joint_map,
     joint_list,
-    load_policy_source,
     parse_command,
+)
+from es_optimizer.controller import (
+    Controller,
+    DeployError,
+    ObservationError,
+    load_policy_source,
 )
 from es_optimizer.ros import spinning
 from es_optimizer.ros.convert import packed

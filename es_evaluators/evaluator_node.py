@@ -4,7 +4,7 @@ One class serves every simulator family; ``mujoco_evaluator``, ``pybullet_evalua
 ``cartpole_evaluator`` and ``swarm_evaluator`` differ only in the family they announce. The
 node keeps the latest /es/generation (latched, so a late joiner gets it), asks
 /es/request_work for as many candidates as its capacity allows, rebuilds them with the
-algorithms' own ``build_candidates`` (through :func:`es_optimizer.run.work.evaluate`) and
+algorithms' own ``build_candidates`` (through :func:`es_optimizer.evaluation.evaluate`) and
 submits the task's results. It also serves ``~/evaluate`` for single explicit genomes
 (post-evaluation, tools) and publishes a heartbeat from a side thread, so that a long batch
 does not look like a dead evaluator.
@@ -26,13 +26,12 @@ from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.algorithms.noise import get_table
+from es_optimizer.evaluation import GenerationWork, evaluate, prepare, task_for
 from es_optimizer.ros import convert, dds, names, services, spinning
 from es_optimizer.ros.params import ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED_READER, SERVICE
 from es_optimizer.ros.signing import Signer, new_nonce
 from es_optimizer.run.refusals import Refusals
-from es_optimizer.run.work import GenerationWork, evaluate, task_for
 from es_tasks import policies
 
 PARAMETERS = [
@@ -155,8 +154,7 @@ class EvaluatorNode(Node):
             return None
         if run_id not in self.works:
             work = convert.work_from_msg(msg)
-            if work.batch.seeded:  # build the noise table now, not inside the first lease
-                get_table(work.batch.noise_seed, work.batch.noise_table_size)
+            prepare(work)  # the noise table now, not inside the first lease
             self.works[run_id] = work
         return self.works[run_id]
 

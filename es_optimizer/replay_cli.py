@@ -62,8 +62,8 @@ def run_dir_of(path: Path, run_id: str) -> Path | None:
 
 def load_source(path: Path) -> Source:
     """The policy at ``path``: a run directory, its ``best_policy.yaml``, or a bag (its last
-    ``/es/best``), read as the controller reads it (:mod:`es_evaluators.deploy`)."""
-    from es_evaluators.deploy import DeployError, load_policy_source
+    ``/es/best``), read as the controller reads it (:mod:`es_optimizer.controller`)."""
+    from es_optimizer.controller import DeployError, load_policy_source
 
     try:
         best, described = load_policy_source(path)
@@ -129,7 +129,7 @@ def choose_episodes(config: Any | None, generation: int, count: int, seed: int |
 
 
 class TeamActor:
-    """The controller of ``best`` (:class:`es_evaluators.deploy.Controller`, as on a robot):
+    """The controller of ``best`` (:class:`es_optimizer.controller.Controller`, as on a robot):
     one copy per robot of a swarm, each with its own recurrent state, as the batch evaluation
     runs a homogeneous team; one elsewhere.
 
@@ -139,7 +139,7 @@ class TeamActor:
     """
 
     def __init__(self, best: Any, env: Any) -> None:
-        from es_evaluators.deploy import Controller, DeployError
+        from es_optimizer.controller import Controller, DeployError
 
         if best.action_low is None and best.policy_spec.get("output") == "bins":
             low, high = (np.reshape(bound, (-1, best.act_dim))[0].astype(np.float64)
@@ -209,7 +209,7 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
 def replay(args: argparse.Namespace) -> tuple[list[Path], list[Any]]:
     """Play and write: the files written and the episodes played
     (:class:`es_tasks.render.episode.Episode`)."""
-    from es_evaluators.deploy import ObservationError
+    from es_optimizer.controller import ObservationError
     from es_tasks import render
     from es_tasks.gym_env import make_env
     from es_tasks.render.episode import frame_interval, play

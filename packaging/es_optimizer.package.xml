@@ -2,7 +2,12 @@
 <package format="3">
   <name>es_optimizer</name>
   <version>0.1.0</version>
-  <description>es_ros2 es_optimizer (installed by pip as part of the es-ros2 distribution).</description>
+  <description>
+    es_ros2's optimizer and recorder nodes, the ROS-free strategies and run core, and what the
+    evaluators share with the optimizer (es_optimizer.evaluation, es_optimizer.controller,
+    es_optimizer.ros); the tasks are the ROS-free Python package es_tasks. Installed by pip as
+    part of the es-ros2 distribution.
+  </description>
   <maintainer email="es-ros2@example.org">es_ros2 developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>

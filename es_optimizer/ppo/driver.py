@@ -19,11 +19,11 @@ from __future__ import annotations
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
+from es_optimizer.evaluation import GenerationWork
 from es_optimizer.ppo.run import PPORun
 from es_optimizer.run.driver import Outcome, PostEvaluation
 from es_optimizer.run.generation import Submission, Verdict, admit
 from es_optimizer.run.post_eval import EpisodeResults
-from es_optimizer.run.work import GenerationWork
 
 
 class PPODriver:

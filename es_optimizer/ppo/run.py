@@ -25,11 +25,11 @@ from typing import Any
 import numpy as np
 
 from es_optimizer.algorithms.base import CandidateBatch
+from es_optimizer.evaluation import GenerationWork
 from es_optimizer.ppo.options import ALGORITHM, resolve_options
 from es_optimizer.run.config import RunConfig
 from es_optimizer.run.post_eval import EpisodeResults, post_eval_conditions
 from es_optimizer.run.records import BestPolicy, StatsRow
-from es_optimizer.run.work import GenerationWork
 from es_tasks import policies
 from es_tasks.base import EvalConditions, Normaliser, Task
 

@@ -16,11 +16,11 @@ from builtin_interfaces.msg import Time
 from es_interfaces.msg import FinalTest, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, SubmitResults
 from es_optimizer.algorithms.base import CandidateBatch
+from es_optimizer.evaluation import GenerationWork, canonical_yaml
 from es_optimizer.run.generation import Submission
 from es_optimizer.run.post_eval import EpisodeResults
 from es_optimizer.run.records import MESSAGE_FIELDS, BestPolicy, StatsRow
 from es_optimizer.run.records import FinalTest as FinalTestRecord
-from es_optimizer.run.work import GenerationWork, canonical_yaml
 from es_tasks.base import BatchResult, EvalConditions, Normaliser
 
 _TYPECODES = {np.float64: "d", np.float32: "f", np.int64: "q", np.uint64: "Q", np.uint32: "I"}

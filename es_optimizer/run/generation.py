@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from es_optimizer.evaluation import GenerationWork
 from es_optimizer.run.evolution import GenerationPlan, GenerationResults
 from es_optimizer.run.leases import Lease, LeaseBook
-from es_optimizer.run.work import GenerationWork
 
 #: A candidate whose results are rejected this often for NaN fitness stops the run.
 MAX_NAN_STRIKES = 3

@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from es_optimizer.evaluation import evaluate
 from es_optimizer.run.config import RunConfig
 from es_optimizer.run.evolution import Evolution
 from es_optimizer.run.post_eval import EpisodeResults, post_eval_conditions
 from es_optimizer.run.records import StatsRow
-from es_optimizer.run.work import evaluate, work_of
+from es_optimizer.run.work import work_of
 from es_tasks.base import Task
 
 

@@ -18,8 +18,8 @@ from std_msgs.msg import Empty, Float64MultiArray
 
 from conftest import REPO
 from es_evaluators.controller_node import SENSOR_QOS
-from es_evaluators.deploy import Controller, load_policy_source
 from es_optimizer.bag.recording import BEST, Recording
+from es_optimizer.controller import Controller, load_policy_source
 from es_optimizer.ros import convert, spinning
 from es_optimizer.run.policy_file import load_best_policy, save_policy
 from es_optimizer.run.records import BestPolicy

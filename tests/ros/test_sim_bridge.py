@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 
 import es_tasks
 from conftest import REPO
-from es_evaluators.deploy import Controller
+from es_optimizer.controller import Controller
 from es_optimizer.ros import services, spinning
 from es_optimizer.ros.qos import volatile
 from es_optimizer.run.policy_file import load_best_policy, save_policy

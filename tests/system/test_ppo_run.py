@@ -14,8 +14,9 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from conftest import REPO, isolated_ros_env
-from es_evaluators.controller_node import SENSOR_QOS, Controller
+from es_evaluators.controller_node import SENSOR_QOS
 from es_optimizer.bag.reader import read_run
+from es_optimizer.controller import Controller
 from es_optimizer.ros import spinning
 from es_optimizer.run.policy_file import load_best_policy, load_policy
 from es_tasks.policies import make_policy, num_params

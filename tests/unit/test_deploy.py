@@ -7,15 +7,12 @@ import numpy as np
 import pytest
 
 from es_evaluators.bridge import CommandError, SimBridge
-from es_evaluators.deploy import (
+from es_evaluators.deploy import JointStateMap, Watchdog, joint_list, parse_command
+from es_optimizer.controller import (
     Controller,
     DeployError,
-    JointStateMap,
     ObservationError,
-    Watchdog,
-    joint_list,
     load_policy_source,
-    parse_command,
 )
 from es_optimizer.run.policy_file import load_best_policy, save_best_policy
 from es_optimizer.run.records import BestPolicy

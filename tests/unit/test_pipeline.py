@@ -15,12 +15,13 @@ import numpy as np
 import pytest
 
 import es_tasks
+from es_optimizer.evaluation import evaluate
 from es_optimizer.run.config import PARAMETERS, resolve
 from es_optimizer.run.evolution import Evolution
 from es_optimizer.run.local import evolve_locally
 from es_optimizer.run.pipeline import Pipeline
 from es_optimizer.run.post_eval import EpisodeResults, post_eval_conditions
-from es_optimizer.run.work import evaluate, work_of
+from es_optimizer.run.work import work_of
 
 #: Row fields that measure time, not the run.
 TIMING = {"stamp", "generation_wall_s", "eval_seconds", "env_steps_per_s", "evaluators_alive"}

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import es_tasks
+from es_optimizer.evaluation import evaluate
 from es_optimizer.run.config import PARAMETERS, resolve
 from es_optimizer.run.evaluators import EvaluatorRegistry
 from es_optimizer.run.evolution import Evolution
@@ -27,7 +28,7 @@ from es_optimizer.run.leases import MAX_EXTENSION, LeaseBook, LeasePace
 from es_optimizer.run.post_eval import EpisodeResults, PostEvalSchedule, post_eval_conditions
 from es_optimizer.run.rate_limit import RateLimit
 from es_optimizer.run.refusals import Refusals
-from es_optimizer.run.work import evaluate, work_of
+from es_optimizer.run.work import work_of
 
 BLOCK_ROS = """
 import importlib.abc, sys
