@@ -10,10 +10,10 @@ description: sNES, xNES, CMA-ES, OpenAI-ES on MuJoCo HalfCheetah — control cos
 problems:
   halfcheetah: {params: params/halfcheetah.yaml, overrides: {total_steps: 1000000}}
 algorithms: [snes, xnes, cma_es, openai_es]
-variants:
-  paper: {}
+variants:  # base: the paper protocol with gymnasium's cost (params/halfcheetah.yaml as it is)
+  base: {}
   clipped: {task_options: "{control_cost: clipped}"}
-  standard: {protocol: standard}
+  textbook: {protocol: standard}
 seeds: 2
 exclude:  # OpenAI-ES learns under the paper protocol: only its two costs are compared
-  - {algorithm: openai_es, variant: standard}
+  - {algorithm: openai_es, variant: textbook}
