@@ -96,8 +96,8 @@ _YAML: dict[tuple[str, bool], str] = {}
 def canonical_yaml(mapping: dict[str, Any], flow: bool = False) -> str:
     """``yaml.safe_dump(mapping, sort_keys=True)`` (one line when ``flow``), remembered: a
     run sends the same task options and policy spec with every lease and evaluation request,
-    and pure-Python YAML costs ~0.5 ms a dump (measured: 15 % of the optimizer's CPU on the
-    double pole). Keyed by ``repr``, which tells apart every value YAML can tell apart."""
+    and pure-Python YAML is slow (docs/speed.md). Keyed by ``repr``, which tells apart every
+    value YAML can tell apart."""
     key = (repr(mapping), flow)
     text = _YAML.get(key)
     if text is None:

@@ -3,9 +3,8 @@
 rmw_fastrtps answers a service call by publishing the reply on the service's one reply topic,
 which every client of the service reads; each client takes every reply and drops those that
 are not its own. With N evaluators on one pair of services, every lease and every result
-acknowledgement reaches all N, so the pool reads N² replies where N would do (at 32 load
-evaluators of the double pole the lanes took the evaluators from 0.73 to 0.57 cores:
-docs/scaling.md). A lane's services have one client, its evaluator.
+acknowledgement reaches all N, so the pool reads N² replies where N would do (docs/scaling.md,
+"Lanes"). A lane's services have one client, its evaluator.
 
 The optimizer opens an evaluator's lane when the evaluator, alive, asks for work on the
 run-wide pair, or heartbeats that it last worked for this run (a restarted optimizer: its

@@ -9,7 +9,7 @@ run id made a valid ROS name, with a short hash that keeps ``a-b`` and ``a_b`` a
 Every name is relative, so it resolves under the node's namespace: ``-r __ns:=/lab_a`` on the
 optimizer, its evaluators and its recorder gives them ``/lab_a/es/...`` and keeps them apart
 from the nodes of another namespace on the same domain (in the root namespace the names are
-the ``/es/...`` of the bags). The evaluator's ``~/evaluate`` is private to it as before.
+the ``/es/...`` of the bags). The evaluator's ``~/evaluate`` is private to it.
 
 The two run services also come once per evaluator, in its own *lane*
 ``/es/run/<token>/lane/<evaluator token>/``: rmw_fastrtps sends every reply of a service to

@@ -29,7 +29,7 @@ LATCHED = kept(1)
 
 #: /es/generation and /es/best: latched, and the last few kept. A RELIABLE writer that keeps
 #: one sample drops it, unacknowledged, as soon as the next is written, so a recorder one
-#: generation behind (a busy core, a slow disk; measured: two runs at once on two cores) lost
+#: generation behind (a busy core, a slow disk, another run on the same cores) would lose
 #: that generation's centre. Eight generations of slack cost 8 × 1.3 MB at Humanoid scale; a
 #: late joiner receives up to eight, and evaluators keep only the newest of each run.
 RECENT = kept(8)
@@ -47,10 +47,9 @@ HEARTBEAT = volatile(10)
 
 #: Every es service (request_work, submit_results, ~/evaluate) and its clients. rclpy's
 #: default keeps ten samples. When dozens of evaluators ask at once, the service's reader
-#: dropped the oldest requests before the node took them; and since every reply reaches every
-#: client of a service on rmw_fastrtps (docs/scaling.md), a client's reader could lose its own
-#: reply among ten others'. Each loser waited for its re-send (2 s): the double pole at 32
-#: evaluators took 3.99 s a generation with the 0.1 s heartbeat alone, 0.71 s with this depth
-#: too. Requests and replies are small (but a post-evaluation's genome); keep more than any
-#: pool of evaluators sends at once.
+#: drops the oldest requests before the node takes them; and since every reply reaches every
+#: client of a service on rmw_fastrtps, a client's reader can lose its own reply among ten
+#: others'. Each loser waits for its re-send (2 s) (docs/scaling.md, "Service queues deep
+#: enough for every evaluator"). Requests and replies are small (but a post-evaluation's
+#: genome); keep more than any pool of evaluators sends at once.
 SERVICE = volatile(1024)

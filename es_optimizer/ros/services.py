@@ -1,7 +1,7 @@
 """Service calls that wait by spinning the node, not by blocking on a future.
 
-``spin_until_future_complete`` added ~7 ms per call here against ~0.5 ms for a ``spin_once``
-loop (docs/toolchain.md), which matters when evaluators pull leases at a high rate.
+``spin_until_future_complete`` costs far more per call than a ``spin_once`` loop
+(docs/toolchain.md), which matters when evaluators pull leases at a high rate.
 
 A request or its response can be lost right after a client discovers a server: the client
 sees the server's request reader before the server has matched the client's response reader

@@ -2,19 +2,18 @@
 
 ``rclpy.spin_once(node, timeout_sec=t)`` adds the node to the global executor and removes it
 again on every call; adding a node triggers the executor's guard condition, so the wait wakes
-at once and a "wait up to 0.1 s" loop spins at ~1 kHz (measured: an idle evaluator sent
-~1,000 lease requests a second). Each node here gets one executor of its own, added once.
+at once and a "wait up to 0.1 s" loop does not wait at all (an idle evaluator would send about
+a thousand lease requests a second). Each node here gets one executor of its own, added once.
 
 Which executor is chosen by ``ES_EXECUTOR`` in the environment, read when a node's executor is
 made, so that one variable set for es-evolve reaches every process it starts:
 
 - ``single`` (the default): rclpy's SingleThreadedExecutor. It rebuilds its wait set in Python
-  on every wake, O(entities): at 128 load evaluators the optimizer (128 ~/evaluate clients,
-  256 lane services) spent about 60 % of its thread there, 3.7 s of CPU per Humanoid
-  generation (docs/scaling.md).
+  on every wake, O(entities), which dominates an optimizer with a hundred evaluators or more
+  (an ~/evaluate client and two lane services each).
 - ``events``: rclpy's EventsExecutor (``rclpy.experimental``, C++, woken by the middleware's
-  callbacks, no wait set): 0.82 s per generation at 128, 0.39 s instead of 1.18 s at 32. It is
-  marked experimental upstream, hence not the default yet.
+  callbacks, no wait set), several times cheaper there (docs/scaling.md, "Where the
+  optimizer's time goes"). It is marked experimental upstream, hence not the default.
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ from es_optimizer.run.parameters import ParameterError
 #: What a stop signal can raise out of a spin. rclpy's SIGINT handler shuts the context down:
 #: a wait then raises ExternalShutdownException, or, where the context went between the loop's
 #: ``rclpy.ok()`` and the executor building its wait set, an RCLError ("the given context is
-#: not valid": seen in CI, the controller on Ctrl-C). Python's handler raises KeyboardInterrupt
+#: not valid", e.g. the controller on Ctrl-C). Python's handler raises KeyboardInterrupt
 #: wherever the main thread is; when that is Python code that rclpy's C++ runs (a message
 #: field's getter while a request is taken), pybind11 turns it into a SystemError caused by
 #: the KeyboardInterrupt. Catch these, then ask ``stopped_by_signal`` whether it was the signal.

@@ -11,10 +11,9 @@ admitted (from that evaluator, for those ids) when they arrive first.
 
 A lease's deadline is ``lease_timeout_s`` plus twice the time its evaluator is expected to
 need for it (:class:`LeasePace`, from its earlier results). A fixed timeout shorter than the
-lease itself re-issues ids their holder is still evaluating: measured with the load generator,
-Humanoid's 250-candidate leases of two evaluators (110 s of work against the 60 s default)
-expired mid-way, the first evaluator to finish took half of the other's ids again, and a
-generation took 168 s instead of 113 s.
+lease itself would re-issue ids their holder is still evaluating: the first evaluator to
+finish takes the other's ids again and the generation waits for that duplicate
+(docs/scaling.md, "Lease deadlines follow the evaluator's pace").
 """
 
 from __future__ import annotations

@@ -3,15 +3,16 @@
 Generation g+1's candidates depend only on the algorithm told g's fitness, never on g's
 post-evaluation, which only judges g's champion against the run's best policy. So the optimizer
 node concludes g (tells the algorithm), plans and publishes g+1 at once, and lets g's
-post-evaluation run on the evaluators alongside g+1's leases (short generations, e.g. the
-double pole's ~15 ms, spent a quarter of their wall time waiting for the 500-episode
-post-evaluation and the statistics in between: issue 15). :class:`Pipeline` keeps everything
-bit-identical to the generation-at-a-time cycle of :mod:`es_optimizer.run.local`:
+post-evaluation run on the evaluators alongside g+1's leases, so that short generations do not
+wait for a long post-evaluation and the statistics in between (docs/speed.md, "Pipelined
+generations"). :class:`Pipeline` keeps everything bit-identical to the generation-at-a-time
+cycle of :mod:`es_optimizer.run.local`:
 
 - the checkpoint of g holds the state right after conclude(g) (taken before g+1 is planned,
   whose ``ask`` moves the algorithm on), with g's steps and best policy filled in when g's
   post-evaluation returns: resuming from it is resuming after g, exactly;
-- post-evaluations finish in generation order, so the best policy evolves as before;
+- post-evaluations finish in generation order, so the best policy evolves as in the
+  generation-at-a-time cycle;
 - a generation is planned only when the run surely goes on: its generation limit is known at
   once, its step budget only after the post-evaluations in flight, so near the end of the
   budget the node waits for them (at most ``depth`` are in flight);

@@ -3,9 +3,9 @@
 An evaluator re-sends a request that got no answer in time (``es_optimizer.ros.services``);
 the same request arrives twice, with the same nonce. Handled as new, the second would release
 the lease the first just granted (the rule for an evaluator that asks while holding a lease:
-its answer was lost) and grant the same candidates again, so a late answer became duplicate
-work: measured with the load generator at 32 and more evaluators, hundreds of duplicate
-results per generation (docs/scaling.md). Bounded like the evaluator registry.
+its answer was lost) and grant the same candidates again, so a late answer would become
+duplicate work, plenty of it with many evaluators (docs/scaling.md). Bounded like the
+evaluator registry.
 """
 
 from __future__ import annotations

@@ -2,10 +2,9 @@
 
 A generation ends with an outbox entry and a checkpoint, each a temporary file, an fsync and a
 rename, and sometimes the best policy's two files, at the generation boundary, where no
-evaluator has work. An fsync costs 0.6 ms on a quiet local ext4, but 7–13 ms of the
-optimizer's wall time a generation went to them with both cores busy (cProfile, double pole
-through two evaluators), and far more on network file systems. Nothing the evaluators
-need waits for them:
+evaluator has work. An fsync is cheap on a quiet local disk, but not on a busy machine and
+far from it on network file systems (docs/speed.md). Nothing the evaluators need waits for
+them:
 
 - a generation whose checkpoint is not on disk when the process dies is done again on resume,
   with the same results (the run is deterministic, and the recorder drops the re-sent

@@ -1,6 +1,6 @@
 """A recorder killed at a bad moment leaves no finished piece out of ``metadata.yaml``: on
 reopen the bag adopts every complete orphan piece and discards the rest, so that the metadata
-lists exactly the storage files in the directory (issue 14, item 8).
+lists exactly the storage files in the directory.
 
 The bad moments: inside rosbags' ``Writer.close()`` after the storage file was finalised but
 before the piece's ``metadata.yaml`` was written (a real SIGKILL there, and the same state

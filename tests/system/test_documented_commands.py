@@ -1,4 +1,4 @@
-"""Every command README.md and the params files' headers show works as written (issue 14, item 3).
+"""Every command README.md and the params files' headers show works as written.
 
 The commands are extracted from the documents themselves — README's ``bash`` code blocks and its
 inline commands and ``name:=value`` overrides, each params file's "Shorten a run" command and the
