@@ -104,6 +104,8 @@ class Champion:
     candidate_id: int  # its id in the generation (λ for the centre)
     best_candidate_abs_mean: float  # mean |w| of the generation's best candidate (Table 2)
     centre_fitness: float = math.nan  # the evaluated centre's fitness (nan: not evaluated)
+    #: the episodes it won on when it is a centre evaluated after the update (not in the batch)
+    centre_episodes: EpisodeResults | None = None
 
 
 class Evolution:
@@ -203,7 +205,7 @@ class Evolution:
         fitness = centre.fitness
         if fitness > champion.fitness:
             return Champion(genome, fitness, "centre", plan.batch.num_candidates,
-                            champion.best_candidate_abs_mean, fitness)
+                            champion.best_candidate_abs_mean, fitness, centre)
         return dataclasses.replace(champion, centre_fitness=fitness)
 
     def budget_of(self, episode_steps: np.ndarray) -> int:
@@ -215,6 +217,8 @@ class Evolution:
     def training_score(self, results: GenerationResults, champion: Champion) -> EpisodeResults:
         """The champion's own training episodes: its score where there is no post-evaluation
         (the authors' MuJoCo runs keep the best training sample, ``bestS``)."""
+        if champion.centre_episodes is not None:
+            return champion.centre_episodes
         i = champion.candidate_id
         return EpisodeResults(results.episode_returns[i].copy(), results.episode_steps[i].copy(),
                               results.behaviour[i].copy())

@@ -296,7 +296,8 @@ def test_the_centre_evaluated_after_the_update_is_the_new_centre_on_the_candidat
     # a centre that beats every candidate is the champion; one that does not is not
     better = EpisodeResults(np.full(3, champion.fitness + 1), np.full(3, 5), np.zeros((3, 0)))
     worse = EpisodeResults(np.full(3, champion.fitness - 1), np.full(3, 5), np.zeros((3, 0)))
-    assert evolution.settle_centre(plan, champion, better).source == "centre"
+    won = evolution.settle_centre(plan, champion, better)
+    assert won.source == "centre" and evolution.training_score(results, won) is better
     assert evolution.settle_centre(plan, champion, worse).genome is champion.genome
     row = evolution.stats_row(plan, results, settled, None, wall_s=1.0, evaluators_alive=1,
                               stamp=0.0)
