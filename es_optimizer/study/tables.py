@@ -97,7 +97,7 @@ def fmt(x: float) -> str:
 
 def mean_sd(values: np.ndarray) -> tuple[float, float]:
     values = np.asarray(values, dtype=np.float64)
-    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0
+    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else math.nan
 
 
 def _pm(values: np.ndarray) -> str:
