@@ -1,7 +1,8 @@
-"""Every command README.md and the params files' headers show works as written.
+"""Every command README.md, docs/usage.md and the params files' headers show works as written.
 
-The commands are extracted from the documents themselves — README's ``bash`` code blocks and its
-inline commands and ``name:=value`` overrides, each params file's "Shorten a run" command and the
+The commands are extracted from the documents themselves — the ``bash`` code blocks of README.md
+and docs/usage.md (:data:`DOCUMENTS`), their inline commands and ``name:=value`` overrides, each
+params file's "Shorten a run" command and the
 overrides its header names — and run through ``bash`` exactly as a user types them (the shell's
 quoting of ``task_options:='{reward: rl}'`` included), in a scratch directory that has the
 repository's ``.venv`` and ``params`` and a ``runs/`` of its own, on a private DDS domain. Only
@@ -29,7 +30,8 @@ from conftest import REPO, isolated_ros_env
 from es_optimizer.evolve_cli import make_parser, parameter_override, parse_overrides, read_params
 from es_optimizer.run.config import PARAMETERS
 
-README = REPO / "README.md"
+#: The documents whose commands are run, in reading order (README's quick start first).
+DOCUMENTS = (REPO / "README.md", REPO / "docs/usage.md")
 PARAMS = sorted((REPO / "params").glob("*.yaml"))
 #: Appended to every es-evolve run (a name the command sets keeps the command's value, except
 #: max_generations, which always caps the run): one generation of a few short episodes.
@@ -85,10 +87,14 @@ def _logical_lines(block: str) -> list[str]:
     return lines
 
 
+def documents_text() -> str:
+    return "\n\n".join(path.read_text() for path in DOCUMENTS)
+
+
 def readme_blocks() -> list[list[str]]:
-    """README's ``bash`` code blocks, each as its list of commands."""
+    """The documents' ``bash`` code blocks, each as its list of commands."""
     return [_logical_lines(block)
-            for block in re.findall(r"```bash\n(.*?)```", README.read_text(), re.S)]
+            for block in re.findall(r"```bash\n(.*?)```", documents_text(), re.S)]
 
 
 def _prose(text: str) -> str:
@@ -96,8 +102,8 @@ def _prose(text: str) -> str:
 
 
 def readme_inline_commands() -> list[str]:
-    """Inline code spans of README's prose that are commands (an executable first)."""
-    spans = re.findall(r"`([^`\n]+)`", _prose(README.read_text()).replace("\n", " "))
+    """Inline code spans of the documents' prose that are commands (an executable first)."""
+    spans = re.findall(r"`([^`\n]+)`", _prose(documents_text()).replace("\n", " "))
     starts = ("es-evolve ", "es-test ", ".venv/", "ros2 run ", "colcon ", "python ")
     return [span for span in spans if span.startswith(starts)]
 
@@ -106,8 +112,8 @@ OVERRIDE = re.compile(r"`([a-z_]+:=(?:'[^']*'|[^`\s]+))`")
 
 
 def readme_overrides() -> list[str]:
-    """The ``name:=value`` overrides README's prose shows on their own."""
-    return OVERRIDE.findall(_prose(README.read_text()).replace("\n", " "))
+    """The ``name:=value`` overrides the documents' prose shows on their own."""
+    return OVERRIDE.findall(_prose(documents_text()).replace("\n", " "))
 
 
 def header(path: Path) -> str:
@@ -224,7 +230,7 @@ def check_not_run(command: str, sandbox: Path) -> None:
 
 
 def _commands() -> list[str]:
-    """Every command of README's blocks (``a && b`` as two) and its inline commands."""
+    """Every command of the documents' blocks (``a && b`` as two) and their inline commands."""
     parts = [part for block in readme_blocks() for c in block for part in c.split(" && ")]
     return parts + readme_inline_commands()
 
@@ -253,7 +259,7 @@ def _kind(command: str) -> str:
 
 
 def test_the_documents_show_only_commands_this_test_knows():
-    """A command added to README.md or a header must be handled here (run, or NOT_RUN)."""
+    """A command added to the documents or a header must be handled here (run, or NOT_RUN)."""
     unknown = [c for c in _commands() if _kind(c) == "unknown"]
     assert not unknown, f"documented commands this test does not run or check: {unknown}"
     assert set(readme_overrides()) >= {"task_options:='{reward: rl}'", "algorithm:=cma_es",
@@ -298,10 +304,10 @@ def test_every_params_header_command_runs_with_its_documented_overrides(sandbox)
 
 
 def test_the_readme_commands_run_as_written(sandbox):
-    """README's blocks: every es-evolve command, the inline overrides (before: an RCLError
-    "Couldn't parse parameter override rule" for task_options:='{reward: rl}' and
-    algorithm_options:='{weight_decay: 0.0}'), resume, es-test, es-inspect, the nodes by
-    hand, es-replay, the controller and the discovery server."""
+    """The documents' blocks: every es-evolve command, the inline overrides (rcl must parse
+    task_options:='{reward: rl}' and algorithm_options:='{weight_decay: 0.0}'), resume,
+    es-test, es-inspect, the nodes by hand, es-replay, the controller and the discovery
+    server."""
     commands = _commands()
     evolve = [c for c in commands if _kind(c) == "evolve"]
     first = tiny(evolve[0])
@@ -309,8 +315,8 @@ def test_the_readme_commands_run_as_written(sandbox):
     run_id = re.search(r"es-evolve: run (\S+) ", out).group(1)
     assert (sandbox / "runs" / run_id / "best_policy.yaml").exists(), out
 
-    # the other es-evolve commands, and the prose's overrides on the problem the issue found
-    # them failing on: the algorithm choices one by one, the rest together
+    # the other es-evolve commands, and the prose's overrides on a problem whose options rcl
+    # must parse: the algorithm choices one by one, the rest together
     overrides = [o for o in readme_overrides() if o != "name:=value"]
     algorithms = [o for o in overrides if o.startswith("algorithm:=")]
     rest = [o for o in overrides if not o.startswith("algorithm:=")]
