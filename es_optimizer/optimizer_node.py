@@ -14,6 +14,7 @@ Run: ``ros2 run es_optimizer optimizer --ros-args --params-file params/ant.yaml`
 
 from __future__ import annotations
 
+import functools
 import sys
 import time
 from collections import deque
@@ -37,7 +38,13 @@ from es_optimizer.ros.qos import HEARTBEAT, SERVICE
 from es_optimizer.ros.roster import Roster
 from es_optimizer.ros.signing import SecretError, Signer
 from es_optimizer.ros.single_optimizer import refuse_a_second_optimizer
-from es_optimizer.ros.spread import EvaluateClients, SpreadEvaluation, takers
+from es_optimizer.ros.spread import (
+    EvaluateClients,
+    SpreadEvaluation,
+    StagedEvaluation,
+    judge,
+    takers,
+)
 from es_optimizer.run.config import PARAMETERS, ConfigError, RunConfig, configure
 from es_optimizer.run.driver import EvolutionDriver, PostEvaluation, RunDriver
 from es_optimizer.run.generation import RunAborted
@@ -155,10 +162,11 @@ class OptimizerNode(Node):
             evaluation = self.posts.popleft()
             self.finish_generation(None if evaluation is None else evaluation.result())
 
-    def spread(self, post: PostEvaluation) -> SpreadEvaluation:
-        return SpreadEvaluation(post.conditions, post.genome, self.config,
-                                len(self.roster.alive()), self.evaluate_clients, self.gate,
-                                self.unanswered, self.get_logger().warning)
+    def spread(self, post: PostEvaluation) -> SpreadEvaluation | StagedEvaluation:
+        return judge(post, functools.partial(
+            SpreadEvaluation, config=self.config, evaluators=len(self.roster.alive()),
+            clients=self.evaluate_clients, gate=self.gate, unanswered=self.unanswered,
+            warn=self.get_logger().warning))
 
     def move_on(self, evaluation: SpreadEvaluation, busy: set[str]) -> None:
         """Poll ``evaluation``; takers (each evaluator's readiness, asked one by one) are

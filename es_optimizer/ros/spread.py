@@ -111,3 +111,48 @@ class SpreadEvaluation:
         except ValueError as exc:
             self.gate.refuse("an evaluation", name, str(exc))
             self.schedule.retry(chunk)
+
+
+
+
+Start = Callable[[EvalConditions, np.ndarray], SpreadEvaluation]
+
+
+class StagedEvaluation:
+    """A judgement in steps (a :class:`~es_optimizer.run.driver.PostEvaluation` with
+    ``settle``, e.g. the centre evaluated after the update): each step is spread like any
+    evaluation (``start``), and when one completes its result settles the next. ``result()``
+    is the last step's, or None where the settled judgement needs no post-evaluation."""
+
+    def __init__(self, first: Any, start: Start) -> None:
+        self.post, self.start = first, start
+        self.step = start(first.conditions, first.genome)
+        self.needs_none = False  # settled without a post-evaluation
+
+    @property
+    def schedule(self) -> PostEvalSchedule:
+        return self.step.schedule
+
+    @property
+    def complete(self) -> bool:
+        return self.needs_none or (self.post.settle is None and self.step.complete)
+
+    def result(self) -> EpisodeResults | None:
+        return None if self.needs_none else self.step.result()
+
+    def poll(self, free: list[str], alive: list[str]) -> None:
+        if self.complete:
+            return
+        self.step.poll(free, alive)
+        if self.step.complete and self.post.settle is not None:
+            following = self.post.settle(self.step.result())
+            if following is None:
+                self.needs_none = True
+            else:
+                self.post = following
+                self.step = self.start(following.conditions, following.genome)
+
+
+def judge(post: Any, start: Start) -> SpreadEvaluation | StagedEvaluation:
+    """Spread the evaluation ``post`` asks for, in steps where it has them."""
+    return StagedEvaluation(post, start) if post.settle else start(post.conditions, post.genome)

@@ -8,6 +8,8 @@ The node (:mod:`es_optimizer.optimizer_node`) knows a run only through :class:`R
    :meth:`~RunDriver.evaluated`;
 3. :meth:`~RunDriver.conclude` tells the algorithm, and :meth:`~RunDriver.post_evaluation`
    names the episodes its champion is judged on (the node spreads them over the evaluators);
+   where the centre is evaluated after the update, that evaluation comes first and settles
+   which genome is the champion (``PostEvaluation.settle``);
 4. :meth:`~RunDriver.finish` takes that judgement and returns what to publish and save.
 
 Two runs implement it: :class:`EvolutionDriver` here (an ES run, whose
@@ -18,6 +20,8 @@ g+1's leases) and :class:`es_optimizer.ppo.driver.PPODriver`. The single-process
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -44,10 +48,16 @@ class RunState(Protocol):
 
 @dataclass(frozen=True)
 class PostEvaluation:
-    """One genome to be evaluated on the episodes of ``conditions``."""
+    """One genome to be evaluated on the episodes of ``conditions``.
+
+    With ``settle`` it is a step before the post-evaluation (the centre evaluated after the
+    update): its result goes to ``settle``, which returns the evaluation that follows (None:
+    none, the generation is judged by its training score). Without, its result is the
+    post-evaluation :meth:`RunDriver.finish` takes."""
 
     conditions: EvalConditions
     genome: np.ndarray
+    settle: Callable[[EpisodeResults], PostEvaluation | None] | None = None
 
 
 @dataclass(frozen=True)
@@ -149,7 +159,21 @@ class EvolutionDriver:
 
     def post_evaluation(self) -> PostEvaluation | None:
         concluded = self._concluded
-        if concluded is None or self.config.post_eval_episodes <= 0:
+        if concluded is None:
+            return None
+        if self.evolution.centre_after_update:
+            genome, conditions = self.evolution.centre_evaluation(concluded.plan)
+            return PostEvaluation(conditions, genome,
+                                  functools.partial(self._after_centre, concluded))
+        return self._judgement(concluded)
+
+    def _after_centre(self, concluded: Concluded, centre: EpisodeResults) -> PostEvaluation | None:
+        self.pipeline.settle_centre(concluded, centre)
+        return self._judgement(concluded)
+
+    def _judgement(self, concluded: Concluded) -> PostEvaluation | None:
+        """The post-evaluation of ``concluded``'s champion (None: the run has none)."""
+        if self.config.post_eval_episodes <= 0:
             return None
         plan = concluded.plan
         return PostEvaluation(post_eval_conditions(self.config, plan.generation, plan.normaliser),

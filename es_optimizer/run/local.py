@@ -1,8 +1,9 @@
 """A whole run in this process, without middleware: the reference the nodes must reproduce.
 
-Exactly the optimizer node's cycle (plan → evaluate every candidate → conclude →
-post-evaluate → statistics) with the evaluation done here, in one batch. The system benchmark
-times it against the nodes, and the tests check that the nodes give the very same numbers.
+Exactly the optimizer node's cycle (plan → evaluate every candidate → conclude → the centre
+after the update, where the run evaluates it so → post-evaluate → statistics) with the
+evaluation done here, in one batch. The system benchmark times it against the nodes, and the
+tests check that the nodes give the very same numbers.
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def evolve_locally(config: RunConfig, task: Task, generations: int) -> list[Loca
         batch = evaluate(task, work_of(config, plan), plan.candidate_ids)
         results.store_batch(plan.candidate_ids, batch)
         champion = evolution.conclude(plan, results)
+        if evolution.centre_after_update:
+            genome, conditions = evolution.centre_evaluation(plan)
+            centre = EpisodeResults.of_batch(task.evaluate(genome[None], config.policy,
+                                                           conditions))
+            champion = evolution.settle_centre(plan, champion, centre)
         post = None
         if config.post_eval_episodes:
             conditions = post_eval_conditions(config, plan.generation, plan.normaliser)

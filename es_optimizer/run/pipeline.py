@@ -90,6 +90,8 @@ class Pipeline:
         if len(self.in_flight) >= self.depth:
             return None
         most = ev.budget_of(np.full(config.post_eval_episodes, config.max_steps))
+        if ev.centre_after_update:  # a generation in flight may still evaluate its centre
+            most += ev.budget_of(np.full(config.episodes, config.max_steps))
         if ev.steps_used + most * len(self.in_flight) < config.total_steps:
             return True
         return None
@@ -107,6 +109,14 @@ class Pipeline:
             started=self._starts.get(plan.generation, float("nan")))
         self.in_flight.append(concluded)
         return concluded
+
+    def settle_centre(self, concluded: Concluded, centre: EpisodeResults) -> None:
+        """Weigh ``concluded``'s centre, evaluated after its update, against its champion
+        (Evolution.settle_centre); its episodes count as the generation's own."""
+        before = self.evolution.steps_used
+        concluded.champion = self.evolution.settle_centre(concluded.plan, concluded.champion,
+                                                          centre)
+        concluded.training_steps += self.evolution.steps_used - before
 
     @property
     def oldest(self) -> Concluded | None:

@@ -98,6 +98,7 @@ SETTINGS: dict[str, Any] = {  # Table 4
     "weight_decay": 0.0,  # wdecay = 0
     "shared_episodes": True,  # sameenvcond = 1
     "evaluate_centre": True,  # evalcenter = 1
+    "centre_after_update": True,  # salimans.py evaluates self.center after `center += dCenter`
     "post_eval_episodes": 500,  # nttrials = 500
     "final_test_episodes": 500,  # its test mode runs nttrials episodes
 }

@@ -508,24 +508,33 @@ def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
         system.stop_all()
 
 
-def test_nodes_reproduce_the_in_process_run_on_mujoco(tmp_path):
+@pytest.mark.parametrize("extra", [
+    {"task": "mujoco/HalfCheetah", "popsize": 6, "episodes": 1, "max_steps": 40,
+     "post_eval_episodes": 3, "max_generations": 3, "obs_sample_probability": 1.0},
+    {"max_generations": 3},  # the double pole: its centre evaluated after the update
+], ids=["mujoco", "double_pole"])
+def test_nodes_reproduce_the_in_process_run(tmp_path, extra):
     """Action noise, the normaliser, seeded candidates and each candidate's own episodes (the
-    authors' protocol on MuJoCo) cross the wire without losing a bit: two MuJoCo evaluators
-    give exactly the numbers of the same run done in one process."""
+    authors' protocol on MuJoCo), and the centre evaluated after the update before the
+    champion's post-evaluation (theirs on the double pole), cross the wire without losing a
+    bit: two evaluators give exactly the numbers of the same run done in one process."""
     import es_tasks
     from es_optimizer.run.config import PARAMETERS, resolve
     from es_optimizer.run.local import evolve_locally
 
-    extra = {"task": "mujoco/HalfCheetah", "popsize": 6, "episodes": 1, "max_steps": 40,
-             "post_eval_episodes": 3, "max_generations": 3, "obs_sample_probability": 1.0}
-    run = read_run(run_short(tmp_path, isolated_ros_env(), "cheetah", evaluators=2, **extra))
+    run = read_run(run_short(tmp_path, isolated_ros_env(), "local", evaluators=2, **extra))
     values = {spec.name: spec.default for spec in PARAMETERS}
     values.update(yaml.safe_load(yaml.safe_dump({**SHORT_RUN, **extra})))
-    task = es_tasks.make(extra["task"])
-    assert run.parameters["per_candidate_episodes"] and run.parameters["protocol"] == "paper"
-    local = evolve_locally(resolve(values, task), task, 3)
+    task = es_tasks.make(values["task"])
+    config = resolve(values, task)
+    assert run.parameters["protocol"] == "paper"
+    assert config.centre_after_update == (extra.get("task") is None)
+    local = evolve_locally(config, task, 3)
     assert run.generations == [0, 1, 2]
     for g in local:
         np.testing.assert_array_equal(run.fitness[g.generation], g.fitness)
         np.testing.assert_array_equal(run.centres[g.generation], g.centre)
     assert [r.post_eval_fitness for r in run.rows] == [g.post_eval_fitness for g in local]
+    np.testing.assert_array_equal([r.centre_fitness for r in run.rows],
+                                  [g.row.centre_fitness for g in local])
+    assert [r.steps_used for r in run.rows] == [g.row.steps_used for g in local]
