@@ -33,7 +33,9 @@ def work_of(config: RunConfig, plan: Any) -> GenerationWork:
         algorithm=config.algorithm, protocol=config.protocol, task=config.task,
         task_options=config.task_options,
         family=config.family, policy=config.policy, batch=plan.batch,
-        evaluate_centre=config.evaluate_centre, episode_seeds=plan.episode_seeds,
+        # the centre is one of the ids only where it is evaluated beside the candidates
+        evaluate_centre=len(plan.candidate_ids) > plan.batch.num_candidates,
+        episode_seeds=plan.episode_seeds,
         max_steps=config.max_steps, action_noise=config.action_noise,
         normaliser=plan.normaliser, obs_sample_probability=config.obs_sample_probability,
         budget_unit=config.budget_unit, steps_used=plan.steps_used,
