@@ -43,8 +43,15 @@ def _post(config, task, concluded) -> EpisodeResults:
                                                  config.policy, conditions))
 
 
+def _centre(config, task, evolution, plan) -> EpisodeResults:
+    """The centre evaluated after ``plan``'s update (the double pole's paper protocol)."""
+    genome, conditions = evolution.centre_evaluation(plan)
+    return EpisodeResults.of_batch(task.evaluate(genome[None], config.policy, conditions))
+
+
 def _pipelined(config, task, evolution: Evolution | None = None):
-    """The node's order: post-evaluations finish one generation late (two in flight)."""
+    """The node's order: post-evaluations finish one generation late (two in flight); each
+    generation's centre, evaluated after its update, settles right after it is concluded."""
     evolution = evolution or Evolution(config, task)
     pipeline = Pipeline(evolution, depth=3)  # the overlap, as deep as it goes
     finished, clock = [], 0.0
@@ -66,7 +73,9 @@ def _pipelined(config, task, evolution: Evolution | None = None):
         results = evolution.new_results(plan)
         results.store_batch(plan.candidate_ids,
                             evaluate(task, work_of(config, plan), plan.candidate_ids))
-        pipeline.conclude(plan, results)
+        concluded = pipeline.conclude(plan, results)
+        if evolution.centre_after_update:
+            pipeline.settle_centre(concluded, _centre(config, task, evolution, plan))
     while pipeline.in_flight:
         clock += 1.0
         finish_oldest()
@@ -124,6 +133,8 @@ def test_a_step_budget_ends_the_pipeline_where_the_sequential_run_ends():
         results.store_batch(plan.candidate_ids,
                             evaluate(task, work_of(config, plan), plan.candidate_ids))
         champion = sequential.conclude(plan, results)
+        champion = sequential.settle_centre(plan, champion,
+                                            _centre(config, task, sequential, plan))
         conditions = post_eval_conditions(config, plan.generation, plan.normaliser)
         sequential.keep_best(plan, results, champion, EpisodeResults.of_batch(
             task.evaluate(champion.genome[None], config.policy, conditions)))

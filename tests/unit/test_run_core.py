@@ -63,8 +63,10 @@ def test_core_imports_and_runs_without_ros():
 def _config(**changes):
     task = es_tasks.make("cartpole/LongDoublePole")
     values = {spec.name: spec.default for spec in PARAMETERS}
+    # the centre among the generation's ids (id 4), evaluated beside the candidates
     values.update({"task": "cartpole/LongDoublePole", "popsize": 4, "episodes": 2,
-                   "max_steps": 30, "post_eval_episodes": 3, "run_id": "core", **changes})
+                   "max_steps": 30, "post_eval_episodes": 3, "run_id": "core",
+                   "centre_after_update": False, **changes})
     return resolve(values, task), task
 
 
