@@ -46,7 +46,7 @@ def write_report(study_dir: Path, out_dir: Path | None = None) -> Path:
     (default: the study's ``report/``); returns the Markdown file's path."""
     study_dir = Path(study_dir)
     results, unreadable = collect(study_dir)
-    return render(results, unreadable, study_dir.name, str(study_dir),
+    return render(results, unreadable, study_dir.name, f"study {study_dir.name}",
                   Path(out_dir) if out_dir else study_dir / "report")
 
 
