@@ -16,9 +16,9 @@ that a busy machine slows every column alike (the median round is printed):
   builds it) stepping the same policies, normaliser and noise, one env at a time (each episode
   builds its candidate's policy, as an evaluator stepping one env would).
 
-Targets (issue 5): MuJoCo ours/raw ≥ 0.8 and ours/ref ≥ 2; PyBullet ours/ref ≥ 1.5 (the
+Targets: MuJoCo ours/raw ≥ 0.8 and ours/ref ≥ 2; PyBullet ours/ref ≥ 1.5 (the
 authors' rates, from their hardware, are in docs/reference.md §2: figures, not a ratio).
-Issue 15 adds ours/replay ≥ 0.9 (MuJoCo) and ≥ 0.8 (PyBullet), printed as ``(≥…)`` checks.
+And ours/replay ≥ 0.9 (MuJoCo) and ≥ 0.8 (PyBullet), printed as ``(≥…)`` checks.
 Prints figures, asserts nothing. On a machine shared with other work, ``--cpu-time`` times
 each column by the process's CPU time, so that time spent waiting for a core counts in no
 column. Example::

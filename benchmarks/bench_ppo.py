@@ -1,6 +1,6 @@
 """PPO env-steps/s: stable-baselines3 on our env against pybullet_envs_gymnasium's, same robot.
 
-Issue 12's target (ours / original ≥ 1.0) is about the env: how fast PPO gets its experience
+The target (ours / original ≥ 1.0) is about the env: how fast PPO gets its experience
 from ours compared with the original env of the same robot. A whole PPO update is a rollout
 (SB3's ``collect_rollouts``: 2048 env steps through the vectorised envs and the policy) and
 then 10 epochs of training on it; the training costs the same on both envs (same network,

@@ -7,7 +7,7 @@ steps at once, without paying 1000 steps of draws for an episode that falls afte
 Shared by the MuJoCo and PyBullet locomotion tasks.
 
 The streams are ``es_tasks.base.episode_stream``'s, without building one numpy Generator per
-episode (~10 µs each, as much as a short episode's own overhead; issue 15):
+episode (~10 µs each, as much as a short episode's own overhead; docs/speed.md):
 :func:`_first_draws_and_states` computes, compiled, each stream's first draw (the sampling
 decision) and its PCG64 state after it, and one shared Generator draws every chunk from the
 row's state set into its bit generator (numpy's ``PCG64.state``), saving the state back for

@@ -22,7 +22,7 @@ What ``evaluate`` returns for k candidates × e episodes:
 ``seconds_per_step`` defaults to the real task's cost per environment step, measured on the
 development machine (2 cores shared, Python 3.11; ``benchmarks/bench_scale.py --measure``
 re-measures it) with the paper's policies (``params/humanoid.yaml``, ``params/double_pole.yaml``)
-through the evaluators' own ``es_optimizer.run.work.evaluate``, on leases of 2 candidates
+through the evaluators' own ``es_optimizer.evaluation.evaluate``, on leases of 2 candidates
 (the lease size at 256 evaluators):
 
 - ``mujoco/Humanoid`` (v4 observation, 376-256-256-17 net, 166,673 parameters): 4.4e-4 s per

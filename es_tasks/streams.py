@@ -5,7 +5,7 @@ Every episode has its own random stream (``es_tasks.base.episode_stream``: ``def
 ``default_rng(seed)``). Building one numpy ``Generator`` costs ~15 µs — a SeedSequence hash,
 a PCG64 seeding, an errstate context — which is more than a whole short double-pole episode
 takes in the fused simulator: at the start of a run, 2,000 of them per generation were half
-of the in-process run's time (cProfile, issue 15).
+of the in-process run's time (cProfile; docs/speed.md).
 
 This module computes the same numbers without building the Generators: numpy's
 ``SeedSequence`` (pool of four 32-bit words, the hashmix/mix constants of

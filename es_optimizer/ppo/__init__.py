@@ -5,7 +5,7 @@
 - :mod:`es_optimizer.ppo.trainer`: stable-baselines3's PPO on the es_tasks Gymnasium envs,
   one update at a time, and the mean policy as an es_tasks genome + normaliser;
 - :mod:`es_optimizer.ppo.run`: the run core (budget, held-out evaluation, best policy, the
-  per-update statistics row), which the PPO optimizer node (``es_optimizer.ppo_node``) and
+  per-update statistics row), which the PPO run driver (``es_optimizer.ppo.driver``) and
   :func:`es_optimizer.ppo.run.train_here` drive.
 
 torch and stable-baselines3 are the ``[ppo]`` extra; only the trainer imports them.

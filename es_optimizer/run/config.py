@@ -188,7 +188,7 @@ def _check_values(config: RunConfig, task: Any) -> None:
 def configure(values: dict[str, Any]) -> tuple[RunConfig, Any]:
     """The run configuration of parameter ``values`` and its task (built once per process)."""
     import es_tasks
-    from es_optimizer.run.work import task_for
+    from es_optimizer.evaluation import task_for
 
     if not values["task"]:
         raise ConfigError(f"parameter 'task' is required; valid tasks: "

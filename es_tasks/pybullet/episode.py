@@ -8,7 +8,7 @@ terms, the termination and the next action (statistics, normaliser, policy, acti
 torques) with the same operations as the Python path, so that the numbers are the same bit
 for bit (tests/unit/test_pybullet_fast_paths.py).
 
-The rest of an episode's Python is cut the same way (issue 15): the reset's observation is
+The rest of an episode's Python is cut the same way: the reset's observation is
 the kernel's too (iteration 0 of the loop, after :meth:`BulletWalker.restart`'s physics), the
 action noise comes 64 steps at a time (:meth:`ActionNoise.chunk`), and after step 0 the
 kernel is called through numba's compiled entry point for the argument types step 0 was

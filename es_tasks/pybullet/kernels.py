@@ -4,8 +4,8 @@ terms, termination, and the next action of a feed-forward policy.
 :meth:`BulletWalker._calc_state` and :meth:`BulletWalker.step` are the readable reference;
 the functions here compute the same numbers, operation by operation, so that
 :class:`~es_tasks.pybullet.episode.FastEpisodes` costs one compiled call per step instead of
-dozens of Python float operations (issue 15: the Python around ``stepSimulation`` was 40–60 %
-of a step). What makes them bit-identical:
+dozens of Python float operations (the Python around ``stepSimulation`` was 40–60 % of a
+step; docs/speed.md). What makes them bit-identical:
 
 - Python float arithmetic and numba's (fastmath off) are both IEEE double operations; libm's
   sin, cos, atan2 are the same functions; float32 values are rounded the same way;

@@ -1,6 +1,6 @@
 """The locomotion evaluation's fast paths give the numbers of the straightforward computation.
 
-Each fast path (issue 15: fewer Python and NumPy calls per step) is checked bit for bit against
+Each fast path (fewer Python and NumPy calls per step) is checked bit for bit against
 the plain NumPy formulas it replaces:
 
 - ``numpy_sum`` (Python floats) is ``np.add.reduce`` for every length and for special values;

@@ -10,6 +10,7 @@ import yaml
 import es_tasks
 from conftest import REPO
 from es_optimizer import algorithms
+from es_optimizer.evaluation import candidate_conditions, evaluate
 from es_optimizer.evolve_cli import read_params
 from es_optimizer.run import seeds
 from es_optimizer.run.config import PARAMETERS, ConfigError, resolve
@@ -19,7 +20,7 @@ from es_optimizer.run.post_eval import (
     final_test_conditions,
     post_eval_conditions,
 )
-from es_optimizer.run.work import candidate_conditions, evaluate, work_of
+from es_optimizer.run.work import work_of
 from es_tasks import EvalConditions, policies
 
 

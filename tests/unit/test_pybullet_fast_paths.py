@@ -1,7 +1,7 @@
 """The compiled PyBullet episode loop gives the numbers of the Python loop, bit for bit.
 
 ``PybulletTask._episode`` runs a feed-forward policy through
-:mod:`es_tasks.pybullet.episode` (one numba call per step, issue 15); with ``task._fast`` set
+:mod:`es_tasks.pybullet.episode` (one numba call per step); with ``task._fast`` set
 to None the same task runs its Python loop (``BulletWalker.step`` and the policy's
 ``act_row``), the readable reference. For every robot and every reward and termination
 variant, both loops evaluate the same genomes, seeds, normaliser and noise, and every output
