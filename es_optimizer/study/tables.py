@@ -24,6 +24,7 @@ import html
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -90,6 +91,19 @@ class Table:
         return (f"<h3>{html.escape(self.title)}</h3><table>{head}{body}</table>"
                 + (f"<ul>{notes}</ul>" if notes else ""))
 
+
+
+def _test_fields(test: Comparison | None) -> dict[str, Any]:
+    """A cell's test as CSV fields (empty where the cell was not tested)."""
+    return {"p_corrected": test.p_corrected if test else "",
+            "significance_possible": test.possible if test else ""}
+
+
+def _paper_fields(reported: tuple[float, float] | None, sd_name: str = "paper_sd"
+                  ) -> dict[str, Any]:
+    """The paper's value of a cell as CSV fields (empty where the paper has none)."""
+    return {"paper_mean": reported[0] if reported else "",
+            sd_name: reported[1] if reported else ""}
 
 def fmt(x: float) -> str:
     return f"{x:.4g}" if math.isfinite(x) else "-"
@@ -203,11 +217,8 @@ def table1(results: list[RunResult]) -> tuple[Table, list[dict]]:
                 "problem": problem, "task": task_of[problem], "variant": variant,
                 "algorithm": a, "reward_function": reward_of[(problem, variant, a)],
                 "n": len(values), "mean": mean, "sd": sd, "bold": a in bold,
-                "p_corrected": test.p_corrected if test else "",
-                "significantly_worse": worse,
-                "significance_possible": test.possible if test else "",
-                "paper_mean": reported[0] if reported else "",
-                "paper_sd": reported[1] if reported else ""})
+                "significantly_worse": worse, **_test_fields(test),
+                **_paper_fields(reported)})
         rows.append(row)
     notes.insert(0, "Final-test reward of each run's best policy, mean ± sd over the complete "
                     "runs (n). Bold: every cell not significantly worse than the row's best mean; "
@@ -256,8 +267,7 @@ def table2(results: list[RunResult]) -> tuple[Table, list[dict]]:
             records.append({"problem": problem, "task": task, "variant": variant,
                             "algorithm": a, "n": len(group), "mean_abs_w": mean,
                             "sd_over_runs": sd_runs, "sd_over_weights": sd_weights,
-                            "paper_mean": reported[0] if reported else "",
-                            "paper_pm": reported[1] if reported else ""})
+                            **_paper_fields(reported, "paper_pm")})
         rows.append(row)
     note = ("Mean |w| of each run's tested best policy, averaged over the complete runs (n). "
             "'± … (runs)': the sd over runs of the runs' mean |w|; '± … (weights)': the sd of "
@@ -349,13 +359,10 @@ def table3(results: list[RunResult]) -> tuple[Table | None, list[dict]]:
                     "n": len(vals), "mean": mean, "sd": sd,
                     "baseline_n": len(values.get((a, problem, baseline), [])),
                     "p_raw": test.p_value if test else "",
-                    "p_corrected": test.p_corrected if test else "",
                     "comparisons": test.comparisons if test else "",
                     "lower": test.lower if test else "",
-                    "significantly_lower": lower,
-                    "significance_possible": test.possible if test else "",
-                    "paper_mean": reported[0] if reported else "",
-                    "paper_sd": reported[1] if reported else ""})
+                    "significantly_lower": lower, **_test_fields(test),
+                    **_paper_fields(reported)})
             rows.append(row)
     notes.insert(0, f"Final-test reward, mean ± sd over the complete runs (n). {LOWER_MARK}: "
                     f"significantly lower than {paper.variant_name(baseline)} — a two-sided "
@@ -410,9 +417,7 @@ def behaviour_table(results: list[RunResult]) -> tuple[Table | None, list[dict]]
             mean, sd = mean_sd(v)
             records.append({"problem": problem, "measure": measure, "column": col,
                             "n": len(v), "mean": mean, "sd": sd, "bold": col in bold,
-                            "p_corrected": test.p_corrected if test else "",
-                            "significantly_worse": worse,
-                            "significance_possible": test.possible if test else ""})
+                            "significantly_worse": worse, **_test_fields(test)})
         rows.append(row)
     notes.insert(0, "Behaviour of each run's best policy in its final test (distance_m: metres "
                     "travelled toward the target, the paper's performance of Figures 3 and 5), "
