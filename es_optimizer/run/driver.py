@@ -164,11 +164,12 @@ class EvolutionDriver:
         if self.evolution.centre_after_update:
             genome, conditions = self.evolution.centre_evaluation(concluded.plan)
             return PostEvaluation(conditions, genome,
-                                  functools.partial(self._after_centre, concluded))
+                                  functools.partial(self._after_centre, concluded, genome))
         return self._judgement(concluded)
 
-    def _after_centre(self, concluded: Concluded, centre: EpisodeResults) -> PostEvaluation | None:
-        self.pipeline.settle_centre(concluded, centre)
+    def _after_centre(self, concluded: Concluded, genome: np.ndarray,
+                      centre: EpisodeResults) -> PostEvaluation | None:
+        self.pipeline.settle_centre(concluded, genome, centre)
         return self._judgement(concluded)
 
     def _judgement(self, concluded: Concluded) -> PostEvaluation | None:

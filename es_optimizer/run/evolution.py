@@ -196,12 +196,13 @@ class Evolution:
             max_steps=c.max_steps, action_noise=c.action_noise, normaliser=plan.normaliser)
         return np.asarray(self.algorithm.centre, dtype=GENOME_DTYPE), conditions
 
-    def settle_centre(self, plan: GenerationPlan, champion: Champion,
+    def settle_centre(self, plan: GenerationPlan, champion: Champion, genome: np.ndarray,
                       centre: EpisodeResults) -> Champion:
-        """Count the centre's episodes and let it take the champion's place if it did better
-        than the best candidate (the authors' ``centroidfit > fitness[best]``)."""
+        """Count the episodes of the centre ``genome`` (what :meth:`centre_evaluation` gave
+        right after ``plan`` was concluded: the algorithm may have moved on since) and let it
+        take the champion's place if it did better than the best candidate (the authors'
+        ``centroidfit > fitness[best]``)."""
         self.steps_used += self.budget_of(centre.steps)
-        genome, _ = self.centre_evaluation(plan)
         fitness = centre.fitness
         if fitness > champion.fitness:
             return Champion(genome, fitness, "centre", plan.batch.num_candidates,

@@ -56,7 +56,7 @@ def evolve_locally(config: RunConfig, task: Task, generations: int) -> list[Loca
             genome, conditions = evolution.centre_evaluation(plan)
             centre = EpisodeResults.of_batch(task.evaluate(genome[None], config.policy,
                                                            conditions))
-            champion = evolution.settle_centre(plan, champion, centre)
+            champion = evolution.settle_centre(plan, champion, genome, centre)
         post = None
         if config.post_eval_episodes:
             conditions = post_eval_conditions(config, plan.generation, plan.normaliser)

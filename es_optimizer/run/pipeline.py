@@ -110,12 +110,13 @@ class Pipeline:
         self.in_flight.append(concluded)
         return concluded
 
-    def settle_centre(self, concluded: Concluded, centre: EpisodeResults) -> None:
-        """Weigh ``concluded``'s centre, evaluated after its update, against its champion
-        (Evolution.settle_centre); its episodes count as the generation's own."""
+    def settle_centre(self, concluded: Concluded, genome: np.ndarray,
+                      centre: EpisodeResults) -> None:
+        """Weigh ``concluded``'s centre ``genome``, evaluated after its update, against its
+        champion (Evolution.settle_centre); its episodes count as the generation's own."""
         before = self.evolution.steps_used
         concluded.champion = self.evolution.settle_centre(concluded.plan, concluded.champion,
-                                                          centre)
+                                                          genome, centre)
         concluded.training_steps += self.evolution.steps_used - before
 
     @property

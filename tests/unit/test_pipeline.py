@@ -43,21 +43,29 @@ def _post(config, task, concluded) -> EpisodeResults:
                                                  config.policy, conditions))
 
 
-def _centre(config, task, evolution, plan) -> EpisodeResults:
+def _centre(config, task, evolution, plan) -> tuple[np.ndarray, EpisodeResults]:
     """The centre evaluated after ``plan``'s update (the double pole's paper protocol)."""
     genome, conditions = evolution.centre_evaluation(plan)
-    return EpisodeResults.of_batch(task.evaluate(genome[None], config.policy, conditions))
+    return genome, EpisodeResults.of_batch(task.evaluate(genome[None], config.policy,
+                                                         conditions))
 
 
 def _pipelined(config, task, evolution: Evolution | None = None):
-    """The node's order: post-evaluations finish one generation late (two in flight); each
-    generation's centre, evaluated after its update, settles right after it is concluded."""
+    """The node's order: post-evaluations finish one generation late (two in flight). Each
+    generation's centre, taken right after it is concluded as the node takes it, is evaluated
+    and settled only when the generation is the oldest in flight, after later generations
+    have moved the algorithm on."""
     evolution = evolution or Evolution(config, task)
     pipeline = Pipeline(evolution, depth=3)  # the overlap, as deep as it goes
-    finished, clock = [], 0.0
+    finished, clock, centres = [], 0.0, {}
 
     def finish_oldest() -> None:
-        post = _post(config, task, pipeline.oldest) if config.post_eval_episodes else None
+        oldest = pipeline.oldest
+        if oldest.generation in centres:
+            genome, conditions = centres.pop(oldest.generation)
+            pipeline.settle_centre(oldest, genome, EpisodeResults.of_batch(
+                task.evaluate(genome[None], config.policy, conditions)))
+        post = _post(config, task, oldest) if config.post_eval_episodes else None
         finished.append(pipeline.finish(post, now=clock, evaluators_alive=2, stamp=clock))
 
     while True:
@@ -73,9 +81,9 @@ def _pipelined(config, task, evolution: Evolution | None = None):
         results = evolution.new_results(plan)
         results.store_batch(plan.candidate_ids,
                             evaluate(task, work_of(config, plan), plan.candidate_ids))
-        concluded = pipeline.conclude(plan, results)
+        pipeline.conclude(plan, results)
         if evolution.centre_after_update:
-            pipeline.settle_centre(concluded, _centre(config, task, evolution, plan))
+            centres[plan.generation] = evolution.centre_evaluation(plan)
     while pipeline.in_flight:
         clock += 1.0
         finish_oldest()
@@ -134,7 +142,7 @@ def test_a_step_budget_ends_the_pipeline_where_the_sequential_run_ends():
                             evaluate(task, work_of(config, plan), plan.candidate_ids))
         champion = sequential.conclude(plan, results)
         champion = sequential.settle_centre(plan, champion,
-                                            _centre(config, task, sequential, plan))
+                                            *_centre(config, task, sequential, plan))
         conditions = post_eval_conditions(config, plan.generation, plan.normaliser)
         sequential.keep_best(plan, results, champion, EpisodeResults.of_batch(
             task.evaluate(champion.genome[None], config.policy, conditions)))

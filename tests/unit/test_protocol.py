@@ -287,7 +287,7 @@ def test_the_centre_evaluated_after_the_update_is_the_new_centre_on_the_candidat
     np.testing.assert_array_equal(conditions.episode_seeds, plan.episode_seeds)
     np.testing.assert_array_equal(conditions.noise_keys, seeds.noise_keys(config.seed, 0, [6]))
     centre = EpisodeResults.of_batch(task.evaluate(genome[None], config.policy, conditions))
-    settled = evolution.settle_centre(plan, champion, centre)
+    settled = evolution.settle_centre(plan, champion, genome, centre)
     assert evolution.steps_used == before + results.episode_steps.sum() + centre.steps.sum()
     assert settled.centre_fitness == centre.fitness
     if centre.fitness > champion.fitness:
@@ -297,9 +297,17 @@ def test_the_centre_evaluated_after_the_update_is_the_new_centre_on_the_candidat
     # a centre that beats every candidate is the champion; one that does not is not
     better = EpisodeResults(np.full(3, champion.fitness + 1), np.full(3, 5), np.zeros((3, 0)))
     worse = EpisodeResults(np.full(3, champion.fitness - 1), np.full(3, 5), np.zeros((3, 0)))
-    won = evolution.settle_centre(plan, champion, better)
+    won = evolution.settle_centre(plan, champion, genome, better)
     assert won.source == "centre" and evolution.training_score(results, won) is better
-    assert evolution.settle_centre(plan, champion, worse).genome is champion.genome
+    assert evolution.settle_centre(plan, champion, genome, worse).genome is champion.genome
     row = evolution.stats_row(plan, results, settled, None, wall_s=1.0, evaluators_alive=1,
                               stamp=0.0)
     assert row.centre_fitness == centre.fitness
+    # settled late, after the next generation moved the algorithm on (a pipelined node), the
+    # champion is still the centre that was evaluated
+    later = evolution.new_results(following)
+    later.store_batch(following.candidate_ids, evaluate(task, work_of(config, following),
+                                                        following.candidate_ids))
+    evolution.conclude(following, later)
+    assert not np.array_equal(evolution.centre_evaluation(following)[0], genome)
+    assert np.array_equal(evolution.settle_centre(plan, champion, genome, better).genome, genome)
