@@ -76,7 +76,7 @@ class StepTerms:
     progress: float  # change of −(distance to target)/dt
     electricity: float  # electricity_cost·mean|a·v| + stall_torque_cost·mean(a²)
     joints_at_limit_cost: float  # −0.1 × number of joints within 1 % of a limit
-    feet_collision: float  # always 0.0 in the original (roboschool issue 63)
+    feet_collision: float  # always 0.0 in the original: roboschool never counts feet collisions
     joints_at_limit: int
     mean_sq_action: float  # mean(a²)
     angle_to_target: float  # bearing of the target minus the torso's yaw (rad)
