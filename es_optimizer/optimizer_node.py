@@ -40,8 +40,8 @@ from es_optimizer.ros.signing import SecretError, Signer
 from es_optimizer.ros.single_optimizer import refuse_a_second_optimizer
 from es_optimizer.ros.spread import (
     EvaluateClients,
+    Judgement,
     SpreadEvaluation,
-    StagedEvaluation,
     judge,
     takers,
 )
@@ -92,7 +92,7 @@ class OptimizerNode(Node):
         self.progress = ProgressLog(config, log)
         self.unanswered = Unanswered(UNANSWERED_HOLD * config.lease_timeout_s)
         self.evaluate_clients = EvaluateClients(self)
-        self.posts: deque[SpreadEvaluation | None] = deque()  # one per generation in flight
+        self.posts: deque[Judgement | None] = deque()  # one per generation in flight
         self.out = Publications(self, config, self.task, self.run_dir, self.gate.sign,
                                 self.spin_for)
         lanes = Lanes(self, run_id, self.on_request_work, self.on_submit_results)
@@ -162,13 +162,13 @@ class OptimizerNode(Node):
             evaluation = self.posts.popleft()
             self.finish_generation(None if evaluation is None else evaluation.result())
 
-    def spread(self, post: PostEvaluation) -> SpreadEvaluation | StagedEvaluation:
+    def spread(self, post: PostEvaluation) -> Judgement:
         return judge(post, functools.partial(
             SpreadEvaluation, config=self.config, evaluators=len(self.roster.alive()),
             clients=self.evaluate_clients, gate=self.gate, unanswered=self.unanswered,
             warn=self.get_logger().warning))
 
-    def move_on(self, evaluation: SpreadEvaluation, busy: set[str]) -> None:
+    def move_on(self, evaluation: Judgement, busy: set[str]) -> None:
         """Poll ``evaluation``; takers (each evaluator's readiness, asked one by one) are
         looked for only while a chunk waits, none of them in ``busy``."""
         alive = self.roster.alive()

@@ -113,8 +113,6 @@ class SpreadEvaluation:
             self.schedule.retry(chunk)
 
 
-
-
 Start = Callable[[EvalConditions, np.ndarray], SpreadEvaluation]
 
 
@@ -153,6 +151,9 @@ class StagedEvaluation:
                 self.step = self.start(following.conditions, following.genome)
 
 
-def judge(post: Any, start: Start) -> SpreadEvaluation | StagedEvaluation:
+Judgement = SpreadEvaluation | StagedEvaluation
+
+
+def judge(post: Any, start: Start) -> Judgement:
     """Spread the evaluation ``post`` asks for, in steps where it has them."""
     return StagedEvaluation(post, start) if post.settle else start(post.conditions, post.genome)

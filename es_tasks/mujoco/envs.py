@@ -294,9 +294,8 @@ class Walker2d(_PlanarWalker):
 
     @classmethod
     def _build(cls, body_mass: np.ndarray, **options: Any) -> LocomotionEnv:
-        env = cls()
-        env.xml_file = cls.xml_file_for(options)
-        return env
+        cls.check_option("model", options.get("model", "v5"))  # the asset is xml_file_for's
+        return cls()
 
 
 class Ant(_FallingEnv):
