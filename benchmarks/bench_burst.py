@@ -61,10 +61,9 @@ def measure(processes: int, nodes: int, rounds: int) -> dict:
     from rclpy.executors import SingleThreadedExecutor
 
     from es_interfaces.srv import Evaluate
-    from es_optimizer.evaluation import task_for
     from es_optimizer.ros import convert
     from es_optimizer.ros.qos import SERVICE
-    from es_tasks import policies
+    from es_tasks import policies, task_for
     from es_tasks.base import EvalConditions
 
     scratch = Path(tempfile.mkdtemp(prefix="bench_burst_"))

@@ -33,7 +33,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from es_optimizer.controller import Controller  # noqa: E402
-from es_optimizer.run.policy_file import load_best_policy, save_policy  # noqa: E402
+from es_optimizer.storage.policy_file import load_best_policy, save_policy  # noqa: E402
 from es_tasks.gym_env import make_env  # noqa: E402
 from es_tasks.normaliser import normalise  # noqa: E402
 from es_tasks.policies import initial_genome, num_params  # noqa: E402

@@ -65,13 +65,14 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 from bench_system import values_of  # noqa: E402
 
-from es_optimizer.evaluation import evaluate, task_for  # noqa: E402
+from es_optimizer.dispatch.leases import LeaseBook  # noqa: E402
+from es_optimizer.evaluation import evaluate  # noqa: E402
 from es_optimizer.evolve_cli import parameter_override, parse_overrides, read_params  # noqa: E402
 from es_optimizer.run.config import RunConfig, resolve  # noqa: E402
 from es_optimizer.run.evolution import Evolution  # noqa: E402
-from es_optimizer.run.leases import LeaseBook  # noqa: E402
 from es_optimizer.run.post_eval import PostEvalSchedule, post_eval_conditions  # noqa: E402
 from es_optimizer.run.work import work_of  # noqa: E402
+from es_tasks import task_for  # noqa: E402
 from es_tasks.load import LoadTask  # noqa: E402
 
 #: Generations left out of the timing: discovery, service clients settling, first leases.

@@ -33,7 +33,6 @@ WARM_UP = 2
 sys.path.insert(0, str(REPO))
 
 from es_optimizer.bag.reader import read_run  # noqa: E402
-from es_optimizer.evaluation import task_for  # noqa: E402
 from es_optimizer.evolve_cli import (  # noqa: E402
     parameter_override,
     parse_overrides,
@@ -41,7 +40,7 @@ from es_optimizer.evolve_cli import (  # noqa: E402
 )
 from es_optimizer.run.config import PARAMETERS, resolve  # noqa: E402
 from es_optimizer.run.local import evolve_locally  # noqa: E402
-from es_tasks import family_of  # noqa: E402
+from es_tasks import family_of, task_for  # noqa: E402
 
 
 def values_of(params: dict, overrides: dict[str, str]) -> dict:

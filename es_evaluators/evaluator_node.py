@@ -26,13 +26,13 @@ from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.evaluation import GenerationWork, evaluate, prepare, task_for
+from es_optimizer.evaluation import GenerationWork, evaluate, prepare
 from es_optimizer.ros import convert, dds, names, services, spinning
 from es_optimizer.ros.params import ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED_READER, SERVICE
+from es_optimizer.ros.refusals import Refusals
 from es_optimizer.ros.signing import Signer, new_nonce
-from es_optimizer.run.refusals import Refusals
-from es_tasks import policies
+from es_tasks import policies, task_for
 
 PARAMETERS = [
     ParamSpec("capacity", 0, "most candidates per lease (0: as many as the optimizer shares)"),

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from es_optimizer.run.policy_file import YAML_NAME, load_best_policy
 from es_optimizer.run.records import BestPolicy
+from es_optimizer.storage.policy_file import YAML_NAME, load_best_policy
 from es_tasks.normaliser import normalise
 from es_tasks.policies import make_policy, num_params
 

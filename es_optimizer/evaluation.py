@@ -3,8 +3,8 @@ candidates are rebuilt and evaluated, and the records a controller runs.
 
 es_evaluators uses es_optimizer through this module, the policy runtime
 (:mod:`es_optimizer.controller`) and the ROS layer (:mod:`es_optimizer.ros`: the messages and
-their conversion, names, QoS, signing, spinning; and :mod:`es_optimizer.run.refusals`, how a
-refused message is logged).
+their conversion, names, QoS, signing, spinning, and how a refused message is logged); tasks
+come from :func:`es_tasks.task_for`.
 
 - :class:`GenerationWork`: the ROS-free twin of the ``es_interfaces/msg/Generation`` message,
   everything an evaluator needs to rebuild and evaluate any candidate of a generation;
@@ -13,7 +13,6 @@ refused message is logged).
   algorithms' own ``build_candidates`` and their private streams keyed by (run seed,
   generation, id), so a candidate's result does not depend on who evaluates it or with which
   other candidates; :func:`prepare` builds the noise table they are rebuilt from;
-- :func:`task_for`: one task instance per (name, options) and process;
 - :class:`~es_optimizer.run.records.BestPolicy`: the record of the run's best policy, which
   the controller node runs.
 
@@ -23,7 +22,6 @@ The results travel back as a task's :class:`~es_tasks.base.BatchResult`
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,7 +29,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-import es_tasks
 from es_optimizer.algorithms.base import CandidateBatch
 from es_optimizer.algorithms.candidates import build_candidates
 from es_optimizer.algorithms.noise import get_table
@@ -40,7 +37,7 @@ from es_optimizer.run.records import BestPolicy
 from es_tasks.base import BatchResult, EvalConditions, Normaliser, Task
 
 __all__ = ["BestPolicy", "GenerationWork", "candidate_conditions", "canonical_yaml",
-           "evaluate", "prepare", "task_for"]
+           "evaluate", "prepare"]
 
 
 @dataclass(frozen=True)
@@ -80,14 +77,6 @@ class GenerationWork:
         return int(self.episode_seeds.shape[-1])
 
 
-@functools.lru_cache(maxsize=8)
-def _cached_task(name: str, options_yaml: str) -> Task:
-    return es_tasks.make(name, **yaml.safe_load(options_yaml))
-
-
-def task_for(name: str, options: dict[str, Any]) -> Task:
-    """One task instance per (name, options) and process: simulators are costly to build."""
-    return _cached_task(name, canonical_yaml(options))
 
 
 _YAML: dict[tuple[str, bool], str] = {}

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import yaml
 
-from es_optimizer.evaluation import task_for
 from es_optimizer.run.config import RunConfig
-from es_optimizer.run.policy_file import YAML_NAME, load_best_policy, save_final_test
 from es_optimizer.run.post_eval import final_test_here
+from es_optimizer.storage.policy_file import YAML_NAME, load_best_policy, save_final_test
+from es_tasks import task_for
 
 
 def load_config(run_dir: Path) -> RunConfig:

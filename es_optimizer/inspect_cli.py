@@ -21,7 +21,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from es_optimizer.bag.reader import ROW_FIELDS, BagError, RunRecord, learning_curve_png, read_run
-from es_optimizer.run.work import canonical_yaml
+from es_optimizer.evaluation import canonical_yaml
 
 #: (heading, StatsRow field, format) of the printed table.
 COLUMNS = (

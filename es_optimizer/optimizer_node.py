@@ -1,6 +1,6 @@
 """The optimizer node: one run's generations handed out to evaluators over ROS 2.
 
-The run itself is a :class:`~es_optimizer.run.driver.RunDriver` (an ES evolution, or PPO),
+The run itself is a :class:`~es_optimizer.dispatch.driver.RunDriver` (an ES evolution, or PPO),
 chosen from the parsed configuration by :func:`open_driver`; this node is its wiring. It
 publishes each generation on /es/generation (latched), answers the run's own request_work and
 submit_results services (:mod:`es_optimizer.ros.lease_service`, behind the checks of
@@ -27,6 +27,8 @@ from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus
 from es_interfaces.srv import RequestWork, SubmitResults
+from es_optimizer.dispatch.driver import EvolutionDriver, PostEvaluation, RunDriver
+from es_optimizer.dispatch.generation import RunAborted
 from es_optimizer.ppo.options import ALGORITHM as PPO
 from es_optimizer.ros import dds, names, spinning
 from es_optimizer.ros.gate import RequestGate
@@ -46,8 +48,6 @@ from es_optimizer.ros.spread import (
     takers,
 )
 from es_optimizer.run.config import PARAMETERS, ConfigError, RunConfig, configure
-from es_optimizer.run.driver import EvolutionDriver, PostEvaluation, RunDriver
-from es_optimizer.run.generation import RunAborted
 from es_optimizer.run.post_eval import (
     EpisodeResults,
     Unanswered,
@@ -55,8 +55,8 @@ from es_optimizer.run.post_eval import (
     final_test_record,
 )
 from es_optimizer.run.progress import ProgressLog
-from es_optimizer.run.run_dir import RunDirectory
-from es_optimizer.run.writes import WriteError, Writes
+from es_optimizer.storage.run_dir import RunDirectory
+from es_optimizer.storage.writes import WriteError, Writes
 from es_tasks.base import Task
 
 #: Lease timeouts an evaluator that let a post-evaluation chunk expire gets no other chunk.

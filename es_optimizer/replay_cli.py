@@ -69,7 +69,7 @@ def load_source(path: Path) -> Source:
         best, described = load_policy_source(path)
     except DeployError as exc:
         raise ReplayError(str(exc)) from exc
-    from es_optimizer.run.policy_file import YAML_NAME
+    from es_optimizer.storage.policy_file import YAML_NAME
 
     run_dir = run_dir_of(path, best.run_id)
     home = run_dir or next((d for d in (path, path.parent) if (d / YAML_NAME).is_file()),

@@ -1,13 +1,14 @@
 """es_tasks: ROS-free tasks, policy networks and observation normalisation.
 
-``make(name, **options)`` builds a task, ``names()`` lists the registered ones. Every task
+``make(name, **options)`` builds a task, ``task_for(name, options)`` the one instance a
+process keeps for it, ``names()`` lists the registered ones. Every task
 evaluates a *batch* of genomes (see :class:`es_tasks.base.Task`). Nothing here imports ROS.
 """
 
 from es_tasks.base import EvalConditions, Normaliser
-from es_tasks.registry import family_of, make, names, register
+from es_tasks.registry import family_of, make, names, register, task_for
 
-__all__ = ["EvalConditions", "Normaliser", "family_of", "make", "names", "register"]
+__all__ = ["EvalConditions", "Normaliser", "family_of", "make", "names", "register", "task_for"]
 
 # Task families register here as they land (module imported only on first make()).
 register("cartpole/LongDoublePole", "es_tasks.cartpole.double_pole:make")

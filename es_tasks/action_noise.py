@@ -13,7 +13,7 @@ decision) and its PCG64 state after it, and one shared Generator draws every chu
 row's state set into its bit generator (numpy's ``PCG64.state``), saving the state back for
 the row's next chunk. A Generator keeps nothing between ``standard_normal`` calls but its bit
 generator's state, so the numbers are the ones the row's own Generator would give
-(tests/unit/test_action_noise_chunks.py compares with ``episode_stream``).
+(tests/unit/tasks/test_action_noise_chunks.py compares with ``episode_stream``).
 """
 
 from __future__ import annotations

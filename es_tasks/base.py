@@ -104,6 +104,18 @@ class BatchResult:
             info=info,
         )
 
+    @classmethod
+    def observed(cls, returns: np.ndarray, steps: np.ndarray, behaviour_names: tuple[str, ...],
+                 behaviour: np.ndarray,
+                 observation_sums: tuple[np.ndarray, np.ndarray, np.ndarray],
+                 info: dict[str, Any] | None = None) -> BatchResult:
+        """The result of a batch whose sampled episodes' observations were summed into
+        ``observation_sums`` = (sum, sum of squares, count), as
+        :meth:`es_tasks.normaliser.ObsSums.totals` gives them: every task builds it so."""
+        obs_sum, obs_sumsq, obs_count = observation_sums
+        return cls(returns, steps, behaviour_names, behaviour, obs_sum, obs_sumsq, obs_count,
+                   {} if info is None else info)
+
 
 def episode_stream(noise_key: int, episode_seed: int) -> np.random.Generator:
     """The private random stream of one (candidate, episode) pair (see the module doc).

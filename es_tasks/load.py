@@ -50,7 +50,7 @@ from es_tasks.options import checked
 #: Measured seconds per environment step of the real tasks (see the module docstring).
 HUMANOID_SECONDS_PER_STEP = 4.4e-4
 DOUBLE_POLE_SECONDS_PER_STEP = 3.3e-7
-#: MuJoCo Humanoid's sizes (es_tasks.mujoco.envs.Humanoid; tests/unit/test_load_task.py checks
+#: MuJoCo Humanoid's sizes (es_tasks.mujoco.envs.Humanoid; tests/unit/tasks/test_load_task.py checks
 #: them against the real task): observation by version, 17 actuators, its position names.
 HUMANOID_OBS_DIM = {"v5": 348, "v4": 376}
 HUMANOID_ACT_DIM = 17

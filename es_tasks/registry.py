@@ -47,3 +47,31 @@ def make(name: str, **options: Any) -> Any:
         module_name, attribute = _FACTORIES[name].split(":")
         _LOADED[name] = getattr(importlib.import_module(module_name), attribute)
     return _LOADED[name](**options)
+
+
+def _frozen(value: Any) -> Any:
+    """A hashable key that tells apart every pair of option values a task can tell apart:
+    mappings by their sorted items, sequences element-wise, and each scalar with its type
+    (``1``, ``1.0`` and ``True`` are equal in Python but not to an option check)."""
+    if isinstance(value, dict):
+        return ("dict", tuple(sorted((str(k), _frozen(v)) for k, v in value.items())))
+    if isinstance(value, (list, tuple)):
+        return ("seq", tuple(_frozen(v) for v in value))
+    return (type(value).__name__, value)
+
+
+_CACHE: dict[tuple[str, Any], Any] = {}
+_CACHE_SIZE = 8
+
+
+def task_for(name: str, options: dict[str, Any]) -> Any:
+    """One task instance per (name, options) and process: simulators are costly to build, and
+    every lease of a run names the same task."""
+    key = (name, _frozen(options))
+    task = _CACHE.get(key)
+    if task is None:
+        task = make(name, **options)
+        if len(_CACHE) >= _CACHE_SIZE:
+            del _CACHE[next(iter(_CACHE))]
+        _CACHE[key] = task
+    return task

@@ -13,7 +13,7 @@ This module computes the same numbers without building the Generators: numpy's
 ``pcg64_set_seed`` from four 64-bit words of ``generate_state``) written out in numba, with
 ``random()`` = ``(next64 >> 11) · 2⁻⁵³`` and ``uniform(low, high)`` = ``low + (high − low) ·
 random()``. Only what the tasks use is here: streams seeded by one or two non-negative ints
-below 2⁶³, their first few doubles. ``tests/unit/test_streams.py`` checks bit equality against
+below 2⁶³, their first few doubles. ``tests/unit/tasks/test_streams.py`` checks bit equality against
 numpy over many seeds, word-count boundaries (0, 2³²−1, 2³², 2⁶³−1) included — the contract is
 numpy's algorithm, so a numpy release that changed it would fail there first.
 """

@@ -7,7 +7,8 @@
     bridge. They run es_optimizer's code: es_optimizer.evaluation (the work a lease describes,
     rebuilding and evaluating its candidates, the best-policy record), the policy runtime
     es_optimizer.controller, and the ROS layer es_optimizer.ros (messages and their conversion,
-    names, QoS, signing, spinning); the tasks are the ROS-free Python package es_tasks.
+    names, QoS, signing, spinning, how a refused message is logged); the tasks are the ROS-free
+    Python package es_tasks (es_tasks.task_for keeps one instance per task and process).
     Installed by pip as part of the es-ros2 distribution, with es_optimizer and es_tasks.
   </description>
   <maintainer email="es-ros2@example.org">es_ros2 developers</maintainer>

@@ -3,8 +3,8 @@
   <name>es_optimizer</name>
   <version>0.1.0</version>
   <description>
-    es_ros2's optimizer and recorder nodes, the ROS-free strategies and run core, and what the
-    evaluators share with the optimizer (es_optimizer.evaluation, es_optimizer.controller,
+    es_ros2's optimizer and recorder nodes, the ROS-free strategies, run science, dispatch and
+    storage, and what the evaluators share with the optimizer (es_optimizer.evaluation, es_optimizer.controller,
     es_optimizer.ros); the tasks are the ROS-free Python package es_tasks. Installed by pip as
     part of the es-ros2 distribution.
   </description>

@@ -1,4 +1,4 @@
-"""A PPO run as the optimizer node drives it (:class:`es_optimizer.run.driver.RunDriver`).
+"""A PPO run as the optimizer node drives it (:class:`es_optimizer.dispatch.driver.RunDriver`).
 
 A generation is one PPO update (:class:`~es_optimizer.ppo.run.PPORun`):
 
@@ -19,10 +19,10 @@ from __future__ import annotations
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
+from es_optimizer.dispatch.driver import Outcome, PostEvaluation
+from es_optimizer.dispatch.generation import Submission, Verdict, admit
 from es_optimizer.evaluation import GenerationWork
 from es_optimizer.ppo.run import PPORun
-from es_optimizer.run.driver import Outcome, PostEvaluation
-from es_optimizer.run.generation import Submission, Verdict, admit
 from es_optimizer.run.post_eval import EpisodeResults
 
 

@@ -10,7 +10,7 @@ evaluations are measurements and are not charged to it.
 
 :class:`PPORun` is what the optimizer node drives through
 :class:`es_optimizer.ppo.driver.PPODriver`; it is the run's state the node reports
-(:class:`es_optimizer.run.driver.RunState`: ``num_params``, ``generation``, ``steps_used``,
+(:class:`es_optimizer.dispatch.driver.RunState`: ``num_params``, ``generation``, ``steps_used``,
 ``best``). :func:`train_here` runs a whole PPO run in this process, with the held-out
 evaluation done here too.
 """

@@ -1,4 +1,4 @@
-"""es_interfaces messages ⇄ the ROS-free values of es_optimizer.run and es_tasks.
+"""es_interfaces messages ⇄ the ROS-free values of es_optimizer (run, dispatch) and es_tasks.
 
 Arrays cross as ``array.array`` built from raw bytes (rclpy checks a Python sequence element by
 element, which costs seconds for a Humanoid-sized centre) and come back as numpy views.
@@ -16,8 +16,8 @@ from builtin_interfaces.msg import Time
 from es_interfaces.msg import FinalTest, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, SubmitResults
 from es_optimizer.algorithms.base import CandidateBatch
+from es_optimizer.dispatch.generation import Submission
 from es_optimizer.evaluation import GenerationWork, canonical_yaml
-from es_optimizer.run.generation import Submission
 from es_optimizer.run.post_eval import EpisodeResults
 from es_optimizer.run.records import MESSAGE_FIELDS, BestPolicy, StatsRow
 from es_optimizer.run.records import FinalTest as FinalTestRecord

@@ -4,9 +4,9 @@ Anything on the DDS domain may call the run's services or publish heartbeats, so
 message is served the gate checks its signature (:mod:`es_optimizer.ros.signing`; a no-op
 without a shared secret), that a request on an evaluator's lane (:mod:`es_optimizer.ros.lanes`)
 names that evaluator, that the sender does not ask for work too often
-(:mod:`es_optimizer.run.rate_limit`), and that a re-sent work request gets the answer its first
-copy got (:mod:`es_optimizer.run.replies`) instead of being served twice. Refusals are logged
-once per sender and reason (:mod:`es_optimizer.run.refusals`).
+(:mod:`es_optimizer.dispatch.rate_limit`), and that a re-sent work request gets the answer its first
+copy got (:mod:`es_optimizer.dispatch.replies`) instead of being served twice. Refusals are logged
+once per sender and reason (:mod:`es_optimizer.ros.refusals`).
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from collections.abc import Callable
 from typing import Any
 
 from es_interfaces.srv import RequestWork
+from es_optimizer.dispatch.rate_limit import RateLimit
+from es_optimizer.dispatch.replies import Answered
+from es_optimizer.ros.refusals import Refusals
 from es_optimizer.ros.signing import Signer
-from es_optimizer.run.rate_limit import RateLimit
-from es_optimizer.run.refusals import Refusals
-from es_optimizer.run.replies import Answered
 
 
 def wrong_lane(req: Any, lane: str | None) -> str:

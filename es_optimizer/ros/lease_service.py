@@ -2,8 +2,8 @@
 (:class:`~es_optimizer.ros.gate.RequestGate`).
 
 A work request gets a lease of the generation being evaluated (or why not: wait, done, wrong
-family), by the rules of :func:`es_optimizer.run.generation.offer_work`; results get the
-driver's verdict (:meth:`es_optimizer.run.driver.RunDriver.admit`). Both answer on the
+family), by the rules of :func:`es_optimizer.dispatch.generation.offer_work`; results get the
+driver's verdict (:meth:`es_optimizer.dispatch.driver.RunDriver.admit`). Both answer on the
 run-wide pair and on every lane alike.
 """
 
@@ -13,13 +13,13 @@ from collections.abc import Callable
 from typing import Any
 
 from es_interfaces.srv import RequestWork
+from es_optimizer.dispatch.driver import RunDriver
+from es_optimizer.dispatch.generation import offer_work
+from es_optimizer.dispatch.leases import LeasePace
 from es_optimizer.ros import convert
+from es_optimizer.ros.refusals import Refusals
 from es_optimizer.ros.roster import Roster
 from es_optimizer.run.config import RunConfig
-from es_optimizer.run.driver import RunDriver
-from es_optimizer.run.generation import offer_work
-from es_optimizer.run.leases import LeasePace
-from es_optimizer.run.refusals import Refusals
 
 _STATUS = {"work": RequestWork.Response.STATUS_WORK, "wait": RequestWork.Response.STATUS_WAIT,
            "done": RequestWork.Response.STATUS_DONE,

@@ -16,16 +16,16 @@ import numpy as np
 from rclpy.node import Node
 
 from es_interfaces.msg import FinalTest, Generation, GenerationStats, Policy
+from es_optimizer.dispatch.driver import Outcome
 from es_optimizer.evaluation import GenerationWork
 from es_optimizer.ros import convert, names
 from es_optimizer.ros.qos import LATCHED, RECENT, STREAM
 from es_optimizer.ros.recorder_link import RecorderLink
 from es_optimizer.run.config import RunConfig
-from es_optimizer.run.driver import Outcome
-from es_optimizer.run.outbox import Outbox
 from es_optimizer.run.post_eval import EpisodeResults
 from es_optimizer.run.records import FinalTest as FinalTestRecord
-from es_optimizer.run.run_dir import RunDirectory
+from es_optimizer.storage.outbox import Outbox
+from es_optimizer.storage.run_dir import RunDirectory
 from es_tasks.base import Task
 
 

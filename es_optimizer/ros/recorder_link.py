@@ -1,5 +1,5 @@
 """The optimizer's side of its recorder: wait for it, keep what it has not confirmed, re-send
-after a crash (:mod:`es_optimizer.run.outbox`).
+after a crash (:mod:`es_optimizer.storage.outbox`).
 
 Only runs started with ``wait_for_recorder`` (es-evolve, es-experiment: they start the
 recorder, with the run id) use it; a run without a recorder keeps nothing.
@@ -15,10 +15,10 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from es_interfaces.msg import RecorderAck
+from es_optimizer.dispatch.generation import RunAborted
 from es_optimizer.ros import names, spinning
 from es_optimizer.ros.qos import LATCHED
-from es_optimizer.run.generation import RunAborted
-from es_optimizer.run.outbox import Outbox
+from es_optimizer.storage.outbox import Outbox
 
 
 class RecorderLink:

@@ -1,7 +1,7 @@
 """The evaluators one optimizer hears from: who is alive, and who has a lane of its own.
 
 Every request and every turn of the node's loop asks who is alive; the answer is read from
-the registry (:class:`~es_optimizer.run.evaluators.EvaluatorRegistry`, a scan) at most every
+the registry (:class:`~es_optimizer.dispatch.evaluators.EvaluatorRegistry`, a scan) at most every
 :data:`ALIVE_EVERY_S`. Lanes (:mod:`es_optimizer.ros.lanes`) open on an evaluator's first
 request on the run-wide services or on a heartbeat naming this run as its last, and close
 after :data:`LANE_KEPT_TIMEOUTS` heartbeat timeouts of silence.
@@ -12,8 +12,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from es_optimizer.dispatch.evaluators import EvaluatorRegistry
 from es_optimizer.ros.lanes import Lanes
-from es_optimizer.run.evaluators import EvaluatorRegistry
 
 #: How stale the list of evaluators alive may be (heartbeats come about once a second).
 ALIVE_EVERY_S = 0.05

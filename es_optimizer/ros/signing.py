@@ -2,7 +2,7 @@
 project installs carry no DDS-Security.
 
 Without a secret anyone on the domain may hand out work or send results; leases stop a node
-that was not given one (es_optimizer.run.leases), but a node can still ask for a lease of its
+that was not given one (es_optimizer.dispatch.leases), but a node can still ask for a lease of its
 own and lie about it. With a secret, the optimizer signs each Generation and each work offer,
 evaluators sign their results and heartbeats, and both sides of ~/evaluate sign: a node that
 lacks the secret can neither feed results nor hand out work, and what it sends is dropped

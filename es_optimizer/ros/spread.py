@@ -18,12 +18,12 @@ import numpy as np
 from rclpy.node import Node
 
 from es_interfaces.srv import Evaluate
+from es_optimizer.dispatch.generation import GenerationInProgress, RunAborted
 from es_optimizer.ros import convert
 from es_optimizer.ros.gate import RequestGate
 from es_optimizer.ros.qos import SERVICE
 from es_optimizer.ros.signing import new_nonce
 from es_optimizer.run.config import RunConfig
-from es_optimizer.run.generation import GenerationInProgress, RunAborted
 from es_optimizer.run.post_eval import EpisodeResults, PostEvalSchedule, Unanswered
 from es_tasks.base import EvalConditions
 
@@ -117,7 +117,7 @@ Start = Callable[[EvalConditions, np.ndarray], SpreadEvaluation]
 
 
 class StagedEvaluation:
-    """A judgement in steps (a :class:`~es_optimizer.run.driver.PostEvaluation` with
+    """A judgement in steps (a :class:`~es_optimizer.dispatch.driver.PostEvaluation` with
     ``settle``, e.g. the centre evaluated after the update): each step is spread like any
     evaluation (``start``), and when one completes its result settles the next. ``result()``
     is the last step's, or None where the settled judgement needs no post-evaluation."""

@@ -1,3 +1,4 @@
-"""The ROS-free core of a run: configuration, seeds, leases, per-generation bookkeeping,
-post-evaluation and checkpoints. The optimizer node only moves messages in and out of it, and
-the single-process benchmark drives the very same code without any middleware."""
+"""The science of one run, without middleware: its configuration and protocol, seeds, the
+evolution's generation cycle and pipeline, post-evaluation, the work a generation describes,
+and the records it produces. :mod:`es_optimizer.run.local` is the whole loop in one process;
+the optimizer node drives the same code through :mod:`es_optimizer.dispatch`."""

@@ -14,9 +14,11 @@ from typing import Any
 
 import yaml
 
+import es_tasks
 from es_optimizer.run import protocol
 from es_optimizer.run.parameters import ParamSpec
 from es_optimizer.run.records import make_run_id
+from es_tasks import task_for
 
 PARAMETERS: list[ParamSpec] = [
     ParamSpec("task", "", "es_tasks registry name, e.g. pybullet/Ant (required)"),
@@ -187,9 +189,6 @@ def _check_values(config: RunConfig, task: Any) -> None:
 
 def configure(values: dict[str, Any]) -> tuple[RunConfig, Any]:
     """The run configuration of parameter ``values`` and its task (built once per process)."""
-    import es_tasks
-    from es_optimizer.evaluation import task_for
-
     if not values["task"]:
         raise ConfigError(f"parameter 'task' is required; valid tasks: "
                           f"{', '.join(es_tasks.names())}")

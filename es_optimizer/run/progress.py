@@ -15,7 +15,7 @@ from es_optimizer.run.config import RunConfig
 from es_optimizer.run.records import FinalTest, StatsRow
 
 if TYPE_CHECKING:
-    from es_optimizer.run.driver import RunState
+    from es_optimizer.dispatch.driver import RunState
 
 #: Seconds between two "waiting for evaluators" lines.
 WAIT_LOG_INTERVAL_S = 5.0

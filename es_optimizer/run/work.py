@@ -3,28 +3,17 @@
 :func:`work_of` turns a planned generation into the
 :class:`~es_optimizer.evaluation.GenerationWork` the Generation message carries. The work
 description itself, and how evaluators rebuild and evaluate its candidates, are
-:mod:`es_optimizer.evaluation`'s, the module evaluators and optimizer share; its functions
-are importable from here too, where the run configuration, es-inspect and the protocol tests
-import them.
+:mod:`es_optimizer.evaluation`'s, the module evaluators and optimizer share.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from es_optimizer.evaluation import (  # importable from here too: see the module doc
-    GenerationWork,
-    candidate_conditions,
-    canonical_yaml,
-    evaluate,
-    task_for,
-)
+from es_optimizer.evaluation import GenerationWork
 
 if TYPE_CHECKING:
     from es_optimizer.run.config import RunConfig
-
-__all__ = ["candidate_conditions", "canonical_yaml", "evaluate", "task_for", "work_of"]
-
 
 def work_of(config: RunConfig, plan: Any) -> GenerationWork:
     """The work description of an :class:`~es_optimizer.run.evolution.GenerationPlan`."""

@@ -185,20 +185,12 @@ class LongDoublePole(Task):
         )
         sums = ObsSums(sampled, self.obs_dim)
         sums.add_episode_sums(s, sq, counts)
-        obs_sum, obs_sumsq, obs_count = sums.totals()
         behaviour = np.stack(
             [balanced.astype(np.float64), abs_x / np.maximum(steps, 1), failure.astype(np.float64)],
             axis=-1,
         )
-        result = BatchResult(
-            episode_returns=balanced / float(max_steps),
-            episode_steps=steps,
-            behaviour_names=self.behaviour_names,
-            behaviour=behaviour,
-            obs_sum=obs_sum,
-            obs_sumsq=obs_sumsq,
-            obs_count=obs_count,
-        )
+        result = BatchResult.observed(balanced / float(max_steps), steps, self.behaviour_names,
+                                      behaviour, sums.totals())
         return result, trace_states, trace_actions
 
 

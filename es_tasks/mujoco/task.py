@@ -93,16 +93,9 @@ class MujocoTask(Task):
                 policies.update(live)
             obs[live] = self.episodes.observe(live)
 
-        obs_sum, obs_sumsq, obs_count = sums.totals()
-        return BatchResult(
-            episode_returns=returns.reshape(k, e),
-            episode_steps=steps.reshape(k, e),
-            behaviour_names=self.behaviour_names,
-            behaviour=self.episodes.displacement().reshape(k, e, -1),
-            obs_sum=obs_sum,
-            obs_sumsq=obs_sumsq,
-            obs_count=obs_count,
-        )
+        return BatchResult.observed(returns.reshape(k, e), steps.reshape(k, e),
+                                    self.behaviour_names,
+                                    self.episodes.displacement().reshape(k, e, -1), sums.totals())
 
 
 def make_swimmer(**options: Any) -> MujocoTask:

@@ -6,7 +6,7 @@ simulator calls (torques, step, joint, link and contact reads, the Euler angles)
 of :func:`~es_tasks.pybullet.kernels.advance`, which computes the observation, the reward
 terms, the termination and the next action (statistics, normaliser, policy, action noise,
 torques) with the same operations as the Python path, so that the numbers are the same bit
-for bit (tests/unit/test_pybullet_fast_paths.py).
+for bit (tests/unit/tasks/test_pybullet_fast_paths.py).
 
 The rest of an episode's Python is cut the same way: the reset's observation is
 the kernel's too (iteration 0 of the loop, after :meth:`BulletWalker.restart`'s physics), the

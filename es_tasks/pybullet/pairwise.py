@@ -1,7 +1,7 @@
 """NumPy's pairwise float64 sum, bit for bit, compiled: the one implementation the PyBullet
 step uses for every mean and sum of its reward and position terms, compiled or in Python, so
 that both paths give the float64 results ``ndarray.sum`` would (checked against NumPy in
-tests/unit/test_locomotion_speedups.py).
+tests/unit/tasks/test_locomotion_speedups.py).
 
 NumPy sums a 1-D reduction pairwise: fewer than 8 values left to right from 0.0, else 8
 interleaved partial sums combined as a tree, the remainder added last; blocks beyond 128

@@ -126,17 +126,8 @@ class PybulletTask(Task):
                 obs_sum[i, j], obs_sumsq[i, j], obs_count[i, j] = episode[3:]
         sums = ObsSums(sampled, d)
         sums.add_episode_sums(obs_sum, obs_sumsq, obs_count)
-        total_sum, total_sumsq, total_count = sums.totals()
-        return BatchResult(
-            episode_returns=returns,
-            episode_steps=steps,
-            behaviour_names=self.behaviour_names,
-            behaviour=distance,
-            obs_sum=total_sum,
-            obs_sumsq=total_sumsq,
-            obs_count=total_count,
-            info={"reward": self.reward},
-        )
+        return BatchResult.observed(returns, steps, self.behaviour_names, distance, sums.totals(),
+                                    {"reward": self.reward})
 
     def _episode(
         self,

@@ -245,7 +245,6 @@ class Foraging(Task):
         )
         sums = ObsSums(sampled, self.obs_dim)
         sums.add_episode_sums(s, sq, counts)
-        obs_sum, obs_sumsq, obs_count = sums.totals()
         robot_steps = n * steps_run.astype(np.float64)
         behaviour = np.stack(
             [
@@ -256,16 +255,9 @@ class Foraging(Task):
             ],
             axis=-1,
         )
-        result = BatchResult(
-            episode_returns=counters[..., world.DELIVERED].astype(np.float64),
-            episode_steps=steps_run,
-            behaviour_names=self.behaviour_names,
-            behaviour=behaviour,
-            obs_sum=obs_sum,
-            obs_sumsq=obs_sumsq,
-            obs_count=obs_count,
-            info={"robot_steps": int(n * steps_run.sum())},
-        )
+        result = BatchResult.observed(
+            counters[..., world.DELIVERED].astype(np.float64), steps_run, self.behaviour_names,
+            behaviour, sums.totals(), {"robot_steps": int(n * steps_run.sum())})
         return result, records
 
 

@@ -18,11 +18,12 @@ from rclpy.node import Node
 
 from es_interfaces.msg import Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
-from es_optimizer.evaluation import evaluate, task_for
+from es_optimizer.evaluation import evaluate
 from es_optimizer.ros import convert, services, spinning
 from es_optimizer.ros import names as es_names
 from es_optimizer.ros.qos import LATCHED
 from es_optimizer.ros.signing import new_nonce
+from es_tasks import task_for
 
 
 def main() -> None:

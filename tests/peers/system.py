@@ -46,6 +46,10 @@ class System:
         self.procs: list[subprocess.Popen] = []
         self.logs: dict[subprocess.Popen, Path] = {}
 
+    def params(self, **parameters) -> Path:
+        """The optimizer's params file ``p.yaml`` of this system, its runs under :attr:`runs`."""
+        return params_file(self.tmp / "p.yaml", **parameters, runs_dir=str(self.runs))
+
     def start(self, module: str, *ros_args: str, name: str) -> subprocess.Popen:
         log = self.tmp / f"{name}.log"
         args = [sys.executable, "-m", module]

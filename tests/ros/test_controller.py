@@ -21,8 +21,8 @@ from es_evaluators.controller_node import SENSOR_QOS
 from es_optimizer.bag.recording import BEST, Recording
 from es_optimizer.controller import Controller, load_policy_source
 from es_optimizer.ros import convert, spinning
-from es_optimizer.run.policy_file import load_best_policy, save_policy
 from es_optimizer.run.records import BestPolicy
+from es_optimizer.storage.policy_file import load_best_policy, save_policy
 from es_tasks.base import Normaliser
 from es_tasks.policies import initial_genome, make_policy
 

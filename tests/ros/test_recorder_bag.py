@@ -132,24 +132,24 @@ def test_a_piece_ends_with_its_generation_and_late_policy(tmp_path):
     def files() -> int:
         return len(rec.bag.files)
 
-    feed(rec, clock, GENERATION, peer.make_generation("r1", 0, N, LAM))
-    feed(rec, clock, STATS, peer.make_stats("r1", 0, N, LAM))
+    def generation_and_stats(g: int) -> None:
+        feed(rec, clock, GENERATION, peer.make_generation("r1", g, N, LAM))
+        feed(rec, clock, STATS, peer.make_stats("r1", g, N, LAM))
+
+    generation_and_stats(0)
     assert files() == 0, "generation 0 improved the best: its Policy is awaited"
     feed(rec, clock, BEST, peer.make_policy("r1", 0, N))
     assert files() == 1
-    feed(rec, clock, GENERATION, peer.make_generation("r1", 1, N, LAM))
-    feed(rec, clock, STATS, peer.make_stats("r1", 1, N, LAM))
+    generation_and_stats(1)
     assert files() == 2, "no improvement at generation 1: nothing to wait for"
-    feed(rec, clock, GENERATION, peer.make_generation("r1", 2, N, LAM))
-    feed(rec, clock, STATS, peer.make_stats("r1", 2, N, LAM))
+    generation_and_stats(2)
     feed(rec, clock, GENERATION, peer.make_generation("r1", 3, N, LAM))
     assert files() == 2, "the next Generation joins the piece that waits for Policy 2"
     feed(rec, clock, BEST, peer.make_policy("r1", 2, N))
     assert files() == 3
     feed(rec, clock, STATS, peer.make_stats("r1", 3, N, LAM))
     assert files() == 4
-    feed(rec, clock, GENERATION, peer.make_generation("r1", 4, N, LAM))
-    feed(rec, clock, STATS, peer.make_stats("r1", 4, N, LAM))
+    generation_and_stats(4)
     rec.poll(clock.t + 9 * SECOND)
     assert files() == 4
     rec.poll(clock.t + 11 * SECOND)

@@ -28,8 +28,8 @@ from conftest import REPO
 from es_optimizer.controller import Controller
 from es_optimizer.ros import services, spinning
 from es_optimizer.ros.qos import volatile
-from es_optimizer.run.policy_file import load_best_policy, save_policy
 from es_optimizer.run.records import BestPolicy
+from es_optimizer.storage.policy_file import load_best_policy, save_policy
 from es_tasks import EvalConditions
 from es_tasks.gym_env import make_env
 from es_tasks.policies import initial_genome

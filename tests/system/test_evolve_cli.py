@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO, isolated_ros_env
-from es_optimizer.run import checkpoint
+from es_optimizer.storage import checkpoint
 
 ES_EVOLVE = str(Path(sys.prefix) / "bin/es-evolve")
 SMALL = ["popsize:=10", "episodes:=5", "post_eval_episodes:=5", "log_interval_s:=0.0"]

@@ -18,7 +18,7 @@ from es_evaluators.controller_node import SENSOR_QOS
 from es_optimizer.bag.reader import read_run
 from es_optimizer.controller import Controller
 from es_optimizer.ros import spinning
-from es_optimizer.run.policy_file import load_best_policy, load_policy
+from es_optimizer.storage.policy_file import load_best_policy, load_policy
 from es_tasks.policies import make_policy, num_params
 
 BIN = Path(sys.prefix) / "bin"
@@ -31,7 +31,7 @@ def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
         [str(BIN / "es-evolve"), "params/hopper_bullet.yaml", "--evaluators", "1",
          "algorithm:=ppo", "task_options:={reward: rl}", "total_steps:=4096",
          # the standard protocol's separate nets and VecNormalize (the paper's PyBullet PPO has
-         # neither; tests/unit/test_ppo.py covers it)
+         # neither; tests/unit/ppo/test_ppo.py covers it)
          "protocol:=standard",
          "algorithm_options:={n_envs: 2, torch_threads: 1}", "log_interval_s:=0.0",
          f"runs_dir:={runs}", "run_id:=ppo"],

@@ -30,7 +30,7 @@ from system import (
 from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
 from es_optimizer.inspect_cli import print_run
-from es_optimizer.run.policy_file import load_policy
+from es_optimizer.storage.policy_file import load_policy
 
 GENERATIONS = list(range(SHORT_RUN["max_generations"]))
 
@@ -90,8 +90,7 @@ def test_three_evaluators_give_identical_results(tmp_path, reference):
 
 def test_evaluator_killed_mid_generation(tmp_path, reference):
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="kill",
-                         runs_dir=str(system.runs))
+    params = system.params(**RECORDED_RUN, run_id="kill")
     try:
         system.recorder()
         victim = system.evaluator(0, "-p", "capacity:=1")
@@ -107,8 +106,7 @@ def test_evaluator_killed_mid_generation(tmp_path, reference):
 
 def test_optimizer_killed_and_resumed(tmp_path, reference):
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="resume",
-                         runs_dir=str(system.runs))
+    params = system.params(**RECORDED_RUN, run_id="resume")
     try:
         system.recorder()
         system.evaluator(0)
@@ -128,8 +126,7 @@ def test_first_generation_waits_for_the_runs_own_recorder(tmp_path, reference):
     """Another run's recorder listens on the same topics, but only this run's recorder may
     release generation 0: started late, it still records generation 0's centre."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="mine",
-                         runs_dir=str(system.runs))
+    params = system.params(**RECORDED_RUN, run_id="mine")
     try:
         system.recorder("run_id:=theirs", name="recorder_theirs")
         system.evaluator(0)
@@ -148,8 +145,7 @@ def test_first_generation_waits_for_the_runs_own_recorder(tmp_path, reference):
 
 def test_no_recorder_acknowledgement_aborts_with_a_clear_error(tmp_path):
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="alone",
-                         runs_dir=str(system.runs), recorder_timeout_s=2.0)
+    params = system.params(**RECORDED_RUN, run_id="alone", recorder_timeout_s=2.0)
     try:
         system.evaluator(0)
         opt = system.optimizer(params)
@@ -167,8 +163,7 @@ def test_with_a_shared_secret_a_node_without_it_can_neither_feed_nor_forge(tmp_p
     refused everywhere, and the run equals the one made without a secret."""
     env = {**isolated_ros_env(), "ES_ROS2_SECRET": "a test secret of 32 bytes or so.."}
     system = System(tmp_path, env)
-    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="secret",
-                         runs_dir=str(system.runs))
+    params = system.params(**RECORDED_RUN, run_id="secret")
     try:
         system.recorder()
         evaluator = system.evaluator(0, "-p", "capacity:=2")
@@ -226,8 +221,7 @@ def test_generations_the_recorder_missed_before_a_crash_are_resent_on_resume(tmp
     resumed optimizer re-sends the checkpointed generations its (new) recorder has not on
     disk (runs/<id>/outbox), and the bag ends complete, equal to the reference."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **RECORDED_RUN, run_id="holes",
-                         runs_dir=str(system.runs))
+    params = system.params(**RECORDED_RUN, run_id="holes")
     try:
         recorder = system.recorder("run_id:=holes")
         system.evaluator(0)
@@ -251,8 +245,7 @@ def test_generations_the_recorder_missed_before_a_crash_are_resent_on_resume(tmp
 
 def test_a_second_optimizer_of_the_same_run_refuses_to_start(tmp_path, reference):
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **SHORT_RUN, run_id="dup",
-                         runs_dir=str(system.runs))
+    params = system.params(**SHORT_RUN, run_id="dup")
     try:
         first = system.optimizer(params, name="optimizer_first")
         system.wait_for(first, "no 'cartpole' evaluator is alive")
@@ -271,8 +264,7 @@ def test_forty_evaluators_asking_at_once_are_all_answered_without_a_resend(tmp_p
     service keeps every one until the node takes it (rclpy's default queue of ten dropped most
     of them, and each dropped evaluator waited for its own re-send)."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **SHORT_RUN, run_id="burst",
-                         runs_dir=str(system.runs))
+    params = system.params(**SHORT_RUN, run_id="burst")
     try:
         opt = system.optimizer(params)
         system.wait_for(opt, "no 'cartpole' evaluator is alive")
@@ -306,8 +298,7 @@ def test_each_evaluator_moves_to_a_lane_of_its_own_which_closes_when_it_dies(tmp
     the run-wide pair. A request there in another's name is refused; the lane of an evaluator
     that died closes; after an optimizer restart the evaluator is served on its lane at once."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 100_000},
-                         run_id="lanes", runs_dir=str(system.runs))
+    params = system.params(**{**SHORT_RUN, "max_generations": 100_000}, run_id="lanes")
     try:
         opt = system.optimizer(params)
         system.evaluator(0, "-r", "__node:=lane_a")
@@ -345,8 +336,7 @@ def test_an_evaluator_that_never_answers_costs_one_lease_timeout_not_one_a_gener
     that it gets no chunk for ten lease timeouts while another evaluator is alive. Before, each
     of the 20 generations lost one chunk to it and waited 3 s."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 20},
-                         run_id="mute", runs_dir=str(system.runs))
+    params = system.params(**{**SHORT_RUN, "max_generations": 20}, run_id="mute")
     try:
         opt = system.optimizer(params)
         system.wait_for(opt, "no 'cartpole' evaluator is alive")
@@ -369,8 +359,7 @@ def test_a_flood_of_requests_and_ghost_heartbeats_neither_floods_the_log_nor_the
     without touching the leases, the log says so a bounded number of times, and the run's
     results are the reference's."""
     system = System(tmp_path, isolated_ros_env())
-    params = params_file(tmp_path / "p.yaml", **{**RECORDED_RUN, "max_generations": 6},
-                         run_id="flood", runs_dir=str(system.runs))
+    params = system.params(**{**RECORDED_RUN, "max_generations": 6}, run_id="flood")
     try:
         system.recorder()
         opt = system.optimizer(params)
@@ -423,8 +412,7 @@ def test_late_evaluator_gets_work_through_ros2_run_paths(tmp_path, ros_env):
 
 def test_rejections_are_logged_with_reasons(tmp_path, ros_env):
     system = System(tmp_path, ros_env)
-    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 1},
-                         run_id="reject", runs_dir=str(system.runs))
+    params = system.params(**{**SHORT_RUN, "max_generations": 1}, run_id="reject")
     try:
         opt = system.optimizer(params)
         bad = system.start_script(REPO / "tests/peers/misbehaving_evaluator.py", name="bad")
@@ -497,8 +485,7 @@ def test_an_unknown_executor_stops_every_node_clearly(tmp_path, ros_env):
 
 def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
     system = System(tmp_path, ros_env)
-    params = params_file(tmp_path / "p.yaml", **{**SHORT_RUN, "max_generations": 1},
-                         run_id="family", runs_dir=str(system.runs))
+    params = system.params(**{**SHORT_RUN, "max_generations": 1}, run_id="family")
     try:
         system.optimizer(params)
         swarm = system.start("es_evaluators.swarm_evaluator", name="swarm")

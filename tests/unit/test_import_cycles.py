@@ -150,3 +150,19 @@ def test_packages_layer_tasks_then_optimizer_then_evaluators():
                     for target in targets
                     if rank[target.split(".")[0]] > rank[name.split(".")[0]])
     assert not upward, upward
+
+
+#: What es_evaluators may use of es_optimizer, as its package.xml says: the shared evaluation
+#: layer, the policy runtime and the ROS layer.
+EVALUATOR_SURFACE = ("es_optimizer.evaluation", "es_optimizer.controller", "es_optimizer.ros")
+
+
+def test_evaluators_use_only_the_documented_part_of_the_optimizer():
+    graph = import_graph()
+    outside = sorted(f"{name} -> {target}" for name, targets in graph.items()
+                     if name.startswith("es_evaluators")
+                     for target in targets
+                     if target.startswith("es_optimizer")
+                     and not any(target == s or target.startswith(s + ".")
+                                 for s in EVALUATOR_SURFACE))
+    assert not outside, outside

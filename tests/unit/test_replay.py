@@ -26,8 +26,8 @@ from PIL import Image, ImageSequence
 import es_tasks
 from es_optimizer import replay_cli
 from es_optimizer.run.config import PARAMETERS, configure
-from es_optimizer.run.policy_file import save_policy
 from es_optimizer.run.post_eval import post_eval_conditions
+from es_optimizer.storage.policy_file import save_policy
 from es_tasks.gym_env import make_env
 from es_tasks.policies import initial_genome
 from es_tasks.render import make_renderer

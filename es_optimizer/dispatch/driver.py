@@ -27,9 +27,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from es_optimizer.dispatch.generation import GenerationInProgress, Submission, Verdict, admit
 from es_optimizer.evaluation import GenerationWork
 from es_optimizer.run.evolution import Evolution
-from es_optimizer.run.generation import GenerationInProgress, Submission, Verdict, admit
 from es_optimizer.run.pipeline import Concluded, Pipeline
 from es_optimizer.run.post_eval import EpisodeResults, post_eval_conditions
 from es_optimizer.run.records import BestPolicy, StatsRow

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from es_optimizer.dispatch.leases import Lease, LeaseBook
 from es_optimizer.evaluation import GenerationWork
 from es_optimizer.run.evolution import GenerationPlan, GenerationResults
-from es_optimizer.run.leases import Lease, LeaseBook
 
 #: A candidate whose results are rejected this often for NaN fitness stops the run.
 MAX_NAN_STRIKES = 3
@@ -83,7 +83,7 @@ class GenerationInProgress:
               seconds_per_id: float = 0.0) -> tuple[WorkOffer, list[Lease]]:
         """A lease for ``evaluator_id`` (or why not), and the leases it held before: an
         evaluator that asks for work is not working on them, so its answer was lost.
-        ``seconds_per_id``: its pace (:class:`~es_optimizer.run.leases.LeasePace`)."""
+        ``seconds_per_id``: its pace (:class:`~es_optimizer.dispatch.leases.LeasePace`)."""
         lost = self.leases.release_holder(evaluator_id)
         lease = self.leases.grant(evaluator_id, max(1, capacity), alive, now, seconds_per_id)
         if lease is None:

@@ -10,7 +10,7 @@ them:
   with the same results (the run is deterministic, and the recorder drops the re-sent
   messages of a generation its bag already holds);
 - what matters is the order: an outbox entry before the checkpoint it backs
-  (:mod:`es_optimizer.run.outbox`), a deletion after the entry it deletes, the arrays of the
+  (:mod:`es_optimizer.storage.outbox`), a deletion after the entry it deletes, the arrays of the
   best policy before its YAML. One thread does every write first in, first out.
 
 The data is serialised by the caller before the job is queued, or is a record never changed

@@ -11,12 +11,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from es_optimizer.run import checkpoint
 from es_optimizer.run.config import ConfigError, RunConfig
 from es_optimizer.run.evolution import Evolution
-from es_optimizer.run.policy_file import save_best_policy, save_final_test
 from es_optimizer.run.records import BestPolicy, FinalTest
-from es_optimizer.run.writes import Writes, write_atomic
+from es_optimizer.storage import checkpoint
+from es_optimizer.storage.policy_file import save_best_policy, save_final_test
+from es_optimizer.storage.writes import Writes, write_atomic
 from es_tasks.base import Task
 
 #: Settings a resumed run may change: how long it runs and how it is operated, not what it
@@ -50,7 +50,7 @@ def resume_changes(saved: dict[str, Any], config: RunConfig) -> list[str]:
 class RunDirectory:
     def __init__(self, path: Path, writes: Writes | None = None) -> None:
         """``writes``: where the checkpoint and best-policy writes go (default: done at once);
-        the optimizer node passes a background one (es_optimizer.run.writes)."""
+        the optimizer node passes a background one (es_optimizer.storage.writes)."""
         self.path = Path(path)
         self.checkpoint_path = self.path / "checkpoint.pkl"
         self.writes = writes if writes is not None else Writes()

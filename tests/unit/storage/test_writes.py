@@ -1,4 +1,5 @@
-"""The run directory's background writes (es_optimizer.run.writes): order, failures, draining."""
+"""The run directory's background writes (es_optimizer.storage.writes): order, failures,
+draining."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import threading
 
 import pytest
 
-from es_optimizer.run import checkpoint
-from es_optimizer.run.outbox import Outbox
-from es_optimizer.run.writes import WriteError, Writes, write_atomic
+from es_optimizer.storage import checkpoint
+from es_optimizer.storage.outbox import Outbox
+from es_optimizer.storage.writes import WriteError, Writes, write_atomic
 
 
 @pytest.fixture(params=[False, True], ids=["inline", "background"])
@@ -65,7 +66,7 @@ def test_close_finishes_the_queue(tmp_path):
 
 def test_checkpoint_data_is_taken_when_queued_not_when_written(tmp_path):
     """The run goes on changing its state while a checkpoint waits for the thread."""
-    from es_optimizer.run.run_dir import RunDirectory
+    from es_optimizer.storage.run_dir import RunDirectory
 
     writes = Writes(background=True)
     gate = threading.Event()

@@ -1,4 +1,4 @@
-"""The ES run driver (es_optimizer.run.driver) gives the in-process run's numbers.
+"""The ES run driver (es_optimizer.dispatch.driver) gives the in-process run's numbers.
 
 The optimizer node's loop is replayed without ROS: each generation is handed out, leased in
 small pieces to two evaluators whose results go through ``admit`` as submissions, concluded,
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import es_tasks
+from es_optimizer.dispatch.driver import EvolutionDriver, RunDriver
+from es_optimizer.dispatch.generation import Submission
 from es_optimizer.evaluation import evaluate
 from es_optimizer.run.config import PARAMETERS, resolve
-from es_optimizer.run.driver import EvolutionDriver, RunDriver
 from es_optimizer.run.evolution import Evolution
-from es_optimizer.run.generation import Submission
 from es_optimizer.run.local import evolve_locally
 from es_optimizer.run.post_eval import EpisodeResults
 

@@ -6,7 +6,7 @@ otherwise leave a hole in the bag: the DDS history dies with the process, and th
 goes on from its checkpoint without publishing that generation again. An entry is written
 before the generation's checkpoint (so every checkpointed generation has one until the
 recorder confirms it) and deleted when the recorder reports the generation on disk. Writes
-and deletions go through the run's :class:`~es_optimizer.run.writes.Writes`, in order with
+and deletions go through the run's :class:`~es_optimizer.storage.writes.Writes`, in order with
 the checkpoint; reading waits for them.
 """
 
@@ -17,7 +17,7 @@ import pickle
 from collections.abc import Callable
 from pathlib import Path
 
-from es_optimizer.run.writes import Writes, write_atomic
+from es_optimizer.storage.writes import Writes, write_atomic
 
 
 class Outbox:

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import REPO
 from es_optimizer.algorithms import make, names
 from es_optimizer.algorithms.base import CandidateBatch
 from es_optimizer.algorithms.candidates import build_candidates, perturbation
 from es_optimizer.algorithms.noise import NoiseTable, get_table
 
-REPO = Path(__file__).resolve().parents[1]
 ALGORITHMS = ["cma_es", "openai_es", "snes", "xnes"]
 SMALL_TABLE = 1 << 16  # seeded algorithms in tests: a 256 KB table builds in ~1 ms
 

@@ -22,7 +22,7 @@ import math
 import secrets
 from dataclasses import dataclass
 
-from es_optimizer.run.evaluators import MAX_EVALUATORS, remember
+from es_optimizer.dispatch.evaluators import MAX_EVALUATORS, remember
 
 #: A lease outlives the timeout by at most this many timeouts, whatever pace its evaluator
 #: claims (a hostile one could otherwise hold ids for ever).

@@ -14,7 +14,7 @@ import yaml
 
 import es_tasks
 from es_optimizer.run.config import PARAMETERS, ConfigError, configure
-from es_optimizer.run.run_dir import RunDirectory
+from es_optimizer.storage.run_dir import RunDirectory
 
 TASK = "cartpole/LongDoublePole"
 

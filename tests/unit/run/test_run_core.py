@@ -12,11 +12,8 @@ import numpy as np
 import pytest
 
 import es_tasks
-from es_optimizer.evaluation import evaluate
-from es_optimizer.run.config import PARAMETERS, resolve
-from es_optimizer.run.evaluators import EvaluatorRegistry
-from es_optimizer.run.evolution import Evolution
-from es_optimizer.run.generation import (
+from es_optimizer.dispatch.evaluators import EvaluatorRegistry
+from es_optimizer.dispatch.generation import (
     MAX_NAN_STRIKES,
     GenerationInProgress,
     RunAborted,
@@ -24,10 +21,13 @@ from es_optimizer.run.generation import (
     admit,
     offer_work,
 )
-from es_optimizer.run.leases import MAX_EXTENSION, LeaseBook, LeasePace
+from es_optimizer.dispatch.leases import MAX_EXTENSION, LeaseBook, LeasePace
+from es_optimizer.dispatch.rate_limit import RateLimit
+from es_optimizer.evaluation import evaluate
+from es_optimizer.ros.refusals import Refusals
+from es_optimizer.run.config import PARAMETERS, resolve
+from es_optimizer.run.evolution import Evolution
 from es_optimizer.run.post_eval import EpisodeResults, PostEvalSchedule, post_eval_conditions
-from es_optimizer.run.rate_limit import RateLimit
-from es_optimizer.run.refusals import Refusals
 from es_optimizer.run.work import work_of
 
 BLOCK_ROS = """
@@ -40,13 +40,15 @@ class NoRos(importlib.abc.MetaPathFinder):
         return None
 sys.meta_path.insert(0, NoRos())
 import pkgutil, importlib
-import es_tasks, es_optimizer.algorithms, es_optimizer.run
-for package in (es_optimizer.run, es_optimizer.algorithms):
+import es_tasks, es_optimizer.algorithms, es_optimizer.run, es_optimizer.dispatch
+import es_optimizer.storage
+for package in (es_optimizer.run, es_optimizer.dispatch, es_optimizer.storage,
+                es_optimizer.algorithms):
     for info in pkgutil.iter_modules(package.__path__):
         importlib.import_module(f'{package.__name__}.{info.name}')
 import es_optimizer.run.evolution
 es_tasks.make('cartpole/LongDoublePole')
-print('ok', sorted(m for m in sys.modules if m.startswith('es_optimizer.run')))
+print('ok', sorted(m for m in sys.modules if m.startswith('es_optimizer.')))
 """
 
 
@@ -54,7 +56,9 @@ def test_core_imports_and_runs_without_ros():
     out = subprocess.run([sys.executable, "-c", BLOCK_ROS], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.startswith("ok") and "es_optimizer.run.generation" in out.stdout
+    assert out.stdout.startswith("ok")
+    for module in ("run.evolution", "dispatch.generation", "storage.run_dir"):
+        assert f"es_optimizer.{module}" in out.stdout
 
 
 # --- a tiny double-pole run to exercise the pieces ----------------------------------------
@@ -335,7 +339,7 @@ def test_evolution_cycle_counts_every_step_and_resumes_exactly():
 
 def test_a_resent_work_request_gets_its_first_answer_again():
     """Same evaluator, same nonce: the kept answer (no second lease); a new nonce is new."""
-    from es_optimizer.run.replies import Answered
+    from es_optimizer.dispatch.replies import Answered
 
     answered = Answered(capacity=2)
     first = answered.keep("e1", 7, "lease A")

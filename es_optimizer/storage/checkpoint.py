@@ -1,6 +1,6 @@
 """The checkpoint's bytes: written atomically by the run directory
-(:meth:`~es_optimizer.run.run_dir.RunDirectory.checkpoint_state`, through
-:func:`~es_optimizer.run.writes.write_atomic`), so a crash mid-write leaves the previous
+(:meth:`~es_optimizer.storage.run_dir.RunDirectory.checkpoint_state`, through
+:func:`~es_optimizer.storage.writes.write_atomic`), so a crash mid-write leaves the previous
 checkpoint intact."""
 
 from __future__ import annotations

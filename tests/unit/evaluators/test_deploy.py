@@ -14,8 +14,8 @@ from es_optimizer.controller import (
     ObservationError,
     load_policy_source,
 )
-from es_optimizer.run.policy_file import load_best_policy, save_best_policy
 from es_optimizer.run.records import BestPolicy
+from es_optimizer.storage.policy_file import load_best_policy, save_best_policy
 from es_tasks.gym_env import make_env
 from es_tasks.policies import initial_genome
 from es_tasks.robot_io import control_period, joint_reader, observation_joints

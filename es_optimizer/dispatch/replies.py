@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from es_optimizer.run.evaluators import MAX_EVALUATORS, remember
+from es_optimizer.dispatch.evaluators import MAX_EVALUATORS, remember
 
 
 class Answered:
