@@ -20,6 +20,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from es_optimizer.bag import tensorboard
 from es_optimizer.bag.reader import ROW_FIELDS, BagError, RunRecord, learning_curve_png, read_run
 from es_optimizer.evaluation import canonical_yaml
 
@@ -184,9 +185,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("bag", type=Path, help="runs/<run_id>/bag (or the run directory)")
     parser.add_argument("--csv", type=Path, metavar="FILE", help="write the per-generation table")
     parser.add_argument("--png", type=Path, metavar="FILE", help="write the learning curve")
+    parser.add_argument("--tensorboard", type=Path, metavar="DIR",
+                        help="write the per-generation scalars as TensorBoard run DIR/<run_id>")
     parser.add_argument("--rows", type=int, default=25, help="most table rows printed (25)")
     parser.add_argument("--all", action="store_true", help="print every generation's row")
     args = parser.parse_args(argv)
+    if args.tensorboard is not None:
+        try:
+            tensorboard.check_logdir(args.tensorboard)
+        except ValueError as err:
+            print(f"es-inspect: error: {err}", file=sys.stderr)
+            return 2
     try:
         run = read_run(args.bag, arrays=False)
     except BagError as err:
@@ -210,6 +219,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             print("es-inspect: no completed generation, no learning curve", file=sys.stderr)
             return 1
+    if args.tensorboard:
+        written = tensorboard.write_run(run, args.tensorboard)
+        print(f"wrote {written} ({len(run.rows)} generations; tensorboard --logdir "
+              f"{args.tensorboard})")
     return 0
 
 

@@ -5,7 +5,9 @@ CSV per table (``table1.csv``, ``table2.csv``, ``table3.csv``, ``behaviour.csv``
 (every run's values, so each test can be recomputed) and the paper's figures
 (``figure_reward*.png``, ``figure_distance*.png``: Figure 1, Figures 2–5 one per reward
 function; ``final_<problem>.png``: every run's final test) into ``studies/<name>/report/``
-(or ``--out``); es_optimizer.study.tables and .figures say what each holds.
+(or ``--out``); es_optimizer.study.tables and .figures say what each holds. ``--tensorboard
+DIR`` also writes every run's per-generation scalars as the TensorBoard run ``DIR/<cell>``
+(``tensorboard --logdir DIR`` draws them side by side).
 """
 
 from __future__ import annotations
@@ -14,7 +16,27 @@ import argparse
 import sys
 from pathlib import Path
 
+from es_optimizer.bag import tensorboard
+from es_optimizer.bag.reader import BagError, read_run
 from es_optimizer.study.report import write_report
+from es_optimizer.study.spec import parse_run_id
+
+
+def write_tensorboard(study_dir: Path, logdir: Path) -> list[str]:
+    """Every run of the study as the TensorBoard run named by its cell; returns one line per
+    run (what was written, or why a run was left out)."""
+    lines = []
+    for run_dir in sorted((study_dir / "runs").glob("*")):
+        if parse_run_id(run_dir.name) is None or not run_dir.is_dir():
+            continue
+        try:
+            run = read_run(run_dir / "bag", arrays=False)
+        except BagError as exc:
+            lines.append(f"left out {run_dir.name}: {exc}")
+            continue
+        written = tensorboard.write_run(run, logdir, run_dir.name)
+        lines.append(f"wrote {written} ({len(run.rows)} generations)")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,12 +44,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("study_dir", type=Path, help="a study directory, e.g. studies/table1")
     parser.add_argument("--out", type=Path, default=None, help="output directory "
                         "(default: <study_dir>/report)")
+    parser.add_argument("--tensorboard", type=Path, metavar="DIR", default=None,
+                        help="also write each run's scalars as TensorBoard run DIR/<cell>")
     args = parser.parse_args(argv)
     if not (args.study_dir / "runs").is_dir():
         parser.error(f"{args.study_dir} has no runs/ directory; is it a study directory?")
+    if args.tensorboard is not None:
+        try:
+            tensorboard.check_logdir(args.tensorboard)
+        except ValueError as err:
+            parser.error(str(err))
     report = write_report(args.study_dir, args.out)
     print(report.read_text())
     print(f"es-report: wrote {report} and {report.with_suffix('.html')}")
+    if args.tensorboard is not None:
+        for line in write_tensorboard(args.study_dir, args.tensorboard):
+            print(f"es-report: {line}")
+        print(f"es-report: look at them with: tensorboard --logdir {args.tensorboard}")
     return 0
 
 
