@@ -2,7 +2,12 @@
 
 The definitions come from the installed ``.msg`` files (share/es_interfaces/msg), the very
 files rosidl generated the runtime types from, so a bag's metadata records the same names
-(``es_interfaces/msg/Generation``) and type hashes a ROS 2 recorder would.
+(``es_interfaces/msg/Generation``) and type hashes a ROS 2 recorder would. The definition a
+bag embeds for each topic (the MCAP schema record, the ``ros2msg`` text that Foxglove and
+Lichtblick decode by) is likewise the installed text, comments included, followed by that of
+every message it nests, each after rosbag2's separator line and ``MSG: <package>/<Name>``:
+what ROS 2's own recorder embeds, where rosbags alone would embed a definition regenerated
+from the parsed fields, without the comments that document them.
 """
 
 from __future__ import annotations
@@ -10,10 +15,13 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
+from rosbags.typesys.stores import ros2_jazzy
 
 INTERFACE_PACKAGE = "es_interfaces"
+#: What separates the nested definitions of a ``ros2msg`` text (rosbag2's and rosbags' line).
+SEPARATOR = "=" * 80
 
 
 def interface_dir() -> Path:
@@ -23,10 +31,43 @@ def interface_dir() -> Path:
     return Path(get_package_share_directory(INTERFACE_PACKAGE)) / "msg"
 
 
+def installed_text(typename: str) -> str:
+    """The installed ``.msg`` file of ``typename`` (``pkg/msg/Name``), ending in a newline."""
+    from ament_index_python.packages import get_package_share_directory
+
+    package, _, name = typename.partition("/msg/")
+    text = (Path(get_package_share_directory(package)) / "msg" / f"{name}.msg").read_text()
+    return text if text.endswith("\n") else text + "\n"
+
+
+class InstalledDefinitions(Typestore):
+    """ROS 2 Jazzy's types, whose ROS 2 message definitions are the installed ``.msg`` texts."""
+
+    def __init__(self) -> None:
+        super().__init__(ros2_jazzy)
+
+    def generate_msgdef(self, typename: str, ros_version: int = 1) -> tuple[str, str]:
+        """``typename``'s installed definition and those of the messages it nests (depth
+        first, each once, in rosbags' order); for ROS 1, or a type whose package is not
+        installed, rosbags' regenerated one. The hash is rosbags' either way."""
+        generated, md5sum = super().generate_msgdef(typename, ros_version)
+        if ros_version != 2:
+            return generated, md5sum
+        nested: dict[str, tuple[str, str]] = {}
+        self.gendefhash(typename, nested, ros_version)
+        try:
+            texts = [installed_text(typename)] + [
+                f"{SEPARATOR}\nMSG: {name.replace('/msg/', '/')}\n{installed_text(name)}"
+                for name in nested]
+        except (LookupError, OSError):  # PackageNotFoundError is a KeyError
+            return generated, md5sum
+        return "".join(texts), md5sum
+
+
 @functools.cache
 def es_typestore() -> Typestore:
     """ROS 2 Jazzy's standard types plus every es_interfaces message."""
-    store = get_typestore(Stores.ROS2_JAZZY)
+    store = InstalledDefinitions()
     types: dict = {}
     for path in sorted(interface_dir().glob("*.msg")):
         name = f"{INTERFACE_PACKAGE}/msg/{path.stem}"
