@@ -10,6 +10,8 @@ Run again after an interruption (Ctrl-C, or SIGKILL of this process: its childre
 and it skips the finished runs and resumes the interrupted ones from their checkpoints — except
 runs of an algorithm that cannot resume (PPO: its envs' mid-episode states are not
 checkpointed), which start again from the beginning in a cleared run directory.
+While it runs, ``studies/<name>/status.html`` shows each run's state, progress, best so far,
+ETA and learning curve so far (es_optimizer.study.status), and reloads itself in a browser.
 ``--shard i/k`` runs every k-th run starting at the i-th, so k head machines split a study
 without talking to each other; ``--scale`` multiplies every run's budget (reduced studies).
 """
@@ -40,11 +42,14 @@ from es_optimizer.evolve_cli import (
 )
 from es_optimizer.ppo.options import ALGORITHM as PPO
 from es_optimizer.study.spec import RunSpec, Study, StudyError, load_study, shard
+from es_optimizer.study.status import RunInput, StatusPage
 
 COMPLETE = "complete.yaml"
 #: Algorithms whose runs do not resume from a checkpoint (the node refuses ``resume``).
 NOT_RESUMABLE = frozenset({PPO})
 PROGRESS_RE = re.compile(r"steps ([0-9.e+]+)/([0-9.e+]+)")
+#: Seconds between rewrites of the status page (it is also rewritten as runs start and end).
+STATUS_INTERVAL_S = 10.0
 
 
 @dataclass
@@ -136,16 +141,21 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
           f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}; logs in {study_dir / 'logs'}", flush=True)
     pending, running, failed, done = list(todo), [], [], len(runs) - len(todo)
     t0, last = time.monotonic(), -1e9
+    status = LiveStatus(StatusPage(study_dir, study.name), runs_dir, runs)
+    print(f"es-experiment: live status in {status.page.path}", flush=True)
     try:
         while pending or running:
+            changed = False
             while pending and len(running) < parallel:
                 running.append(start_run(pending.pop(0), runs_dir, env))
+                changed = True
             time.sleep(0.5)
             for run in list(running):
                 rc = run.optimizer.poll()
                 if rc is None:
                     continue
                 running.remove(run)
+                changed = True
                 stop([run.recorder])
                 wall = time.monotonic() - run.started
                 if rc == 0:
@@ -160,15 +170,63 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
             if now - last >= log_interval_s:
                 last = now
                 print(status_line(runs_dir, runs, running, done, failed, now - t0), flush=True)
+            if changed or now - status.written >= STATUS_INTERVAL_S:
+                status.write(running, failed,
+                             status_line(runs_dir, runs, running, done, failed, now - t0))
     except KeyboardInterrupt:
         print("\nes-experiment: interrupted; run the same command again to resume",
               flush=True)
         stop([r.optimizer for r in running] + [r.recorder for r in running] + pool)
+        status.write(running, failed, "interrupted; run the same command again to resume",
+                     final=True)
         return 130
     stop(pool)
-    print(status_line(runs_dir, runs, [], done, failed, time.monotonic() - t0), flush=True)
+    line = status_line(runs_dir, runs, [], done, failed, time.monotonic() - t0)
+    status.write([], failed, line, final=True)
+    print(line, flush=True)
     print(f"es-experiment: report with: es-report {study_dir}", flush=True)
     return 1 if failed else 0
+
+
+class LiveStatus:
+    """The study's status page as this loop sees the runs; a page that cannot be written is
+    reported, and the study goes on."""
+
+    def __init__(self, page: StatusPage, runs_dir: Path, runs: list[RunSpec]) -> None:
+        self.page, self.runs_dir, self.runs = page, runs_dir, runs
+        self.written = -1e9  # monotonic time of the last write
+        self._reported: set[str] = set()
+
+    def inputs(self, running: list[Running], failed: list[str],
+               final: bool = False) -> list[RunInput]:
+        """Every run's state (a running run is ``interrupted`` on a final page) and the
+        running runs' progress."""
+        live = {r.spec.run_id: r for r in running}
+        out = []
+        for spec in self.runs:
+            run = live.get(spec.run_id)
+            if run is not None:
+                used, budget = progress_of(run.log)
+                out.append(RunInput(spec.run_id, "interrupted" if final else "running", used,
+                                    budget, run.started))
+            elif spec.run_id in failed:
+                out.append(RunInput(spec.run_id, "failed"))
+            else:
+                state = run_state(self.runs_dir / spec.run_id)
+                out.append(RunInput(spec.run_id, "done" if state == "done" else "new"))
+        return out
+
+    def write(self, running: list[Running], failed: list[str], headline: str,
+              final: bool = False) -> None:
+        self.written = time.monotonic()
+        try:
+            self.page.write(self.inputs(running, failed, final), headline, final)
+        except Exception as exc:  # the study matters more than its page
+            message = f"{type(exc).__name__}: {exc}"
+            if message not in self._reported:
+                self._reported.add(message)
+                print(f"es-experiment: status page {self.page.path} not written: {message}",
+                      flush=True)
 
 
 def status_line(runs_dir: Path, runs: list[RunSpec], running: list[Running], done: int,

@@ -1,0 +1,110 @@
+"""es-experiment's live page, in a real headless browser (Debian's chromium) while a real study
+runs: a tiny study of two runs, one at a time, on one evaluator. Loaded while a run goes on,
+the page shows both runs (the one running with its progress and curve so far; the other new,
+or done if the first has finished) and reloads itself; once the study has ended it shows both
+done with their bags' best values and curves, and no longer reloads. Skipped only where no
+chromium binary is installed."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import REPO, isolated_ros_env
+from es_optimizer.bag.reader import read_run
+
+# the browser helpers of es-report's browser test, whose directory pytest puts on the path
+# only for its own tests
+sys.path.insert(0, str(REPO / "tests/unit/study"))
+from test_report_browser import BROWSER, FLAGS, PROBE
+
+STUDY = """
+name: live
+problems: {double_pole: params/double_pole.yaml}
+algorithms: [openai_es, snes]
+seeds: 1
+overrides: {popsize: 6, episodes: 2, max_steps: 50, post_eval_episodes: 2, final_test_episodes: 2,
+            total_steps: 30000, lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}
+"""
+RUNS = ["double_pole-openai_es-base-s1", "double_pole-snes-base-s1"]
+pytestmark = pytest.mark.skipif(BROWSER is None, reason="no chromium binary on PATH "
+                                "(apt-get install -y chromium); .ci/run installs it")
+
+
+def render(page, tmp_path) -> str:
+    """The DOM chromium makes of ``page`` (a copy with the image probe), after its load."""
+    probe = tmp_path / f"probe_{time.monotonic_ns()}.html"
+    probe.write_text(page.replace("</body>", PROBE + "</body>"))
+    # a virtual time short of the page's own reload, so the DOM is that of this load
+    return subprocess.run([BROWSER, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
+                           "--virtual-time-budget=3000", "--dump-dom", probe.as_uri()],
+                          capture_output=True, text=True, timeout=120).stdout
+
+
+def rows(dom: str) -> dict[str, str]:
+    return dict(re.findall(r'<tr data-run="([^"]+)" data-state="([^"]+)"', dom))
+
+
+def figures(dom: str) -> dict[str, str]:
+    found = re.search(r'data-figures="([^"]*)"', dom)
+    assert found, f"the page did not finish loading in chromium: {dom[:500]!r}"
+    return dict(item.split(":") for item in found[1].split())
+
+
+def test_the_status_page_renders_the_runs_while_the_study_runs(tmp_path):
+    spec = tmp_path / "live.yaml"
+    spec.write_text(STUDY)
+    page = tmp_path / "studies/live/status.html"
+    proc = subprocess.Popen([sys.executable, "-m", "es_optimizer.experiment_cli", str(spec),
+                             "--studies-dir", str(tmp_path / "studies"), "--evaluators", "1",
+                             "--parallel", "1"], cwd=REPO, env=isolated_ros_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        # the first run is under way and has a curve on the page
+        deadline = time.monotonic() + 180
+        while True:
+            assert proc.poll() is None, proc.stdout.read()
+            assert time.monotonic() < deadline, "no running run with a curve on the page"
+            text = page.read_text() if page.exists() else ""
+            if 'data-state="running"' in text and "data:image/png" in text:
+                break
+            time.sleep(0.2)
+        dom = render(text, tmp_path)
+        live = page.read_text()
+        assert proc.poll() is None, "the study ended before the page was checked"
+        states = rows(dom)
+        assert list(states) == RUNS and list(states.values()).count("running") == 1, states
+        running = next(run for run, state in states.items() if state == "running")
+        at = RUNS.index(running)  # one at a time, in order: those before done, after new
+        assert [states[r] for r in RUNS] == ["done"] * at + ["running"] + ["new"] * (
+            len(RUNS) - at - 1), states
+        assert re.search(r'<meta http-equiv="refresh" content="\d+">', live)
+        shown = figures(dom)
+        assert running in shown and set(shown) <= set(RUNS[:at + 1]), shown
+        assert all(int(size.split("x")[0]) > 100 for size in shown.values()), shown  # decoded
+        share = re.search(rf'data-run="{running}".*?<progress max="100" value="([0-9.]+)"',
+                          dom)
+        assert share and 0 < float(share[1]) <= 100, dom  # the final test comes after 100 %
+        assert re.search(r"2 runs: .*1 running", dom), dom
+
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert f"live status in {page}" in out
+    final = page.read_text()
+    dom = render(final, tmp_path)
+    assert rows(dom) == {run: "done" for run in RUNS}
+    assert "http-equiv" not in final  # the study has ended: no more reloads
+    assert sorted(figures(dom)) == sorted(RUNS)
+    for run_id in RUNS:
+        record = read_run(tmp_path / "studies/live/runs" / run_id / "bag", arrays=False)
+        best = f"{record.rows[-1].post_eval_best:.6g}"
+        row = re.search(rf'<tr data-run="{run_id}".*?</tr>', dom)[0]
+        assert f"<td>{best}</td>" in row and f"<td>{len(record.rows)}</td>" in row, row
