@@ -48,7 +48,7 @@ COMPLETE = "complete.yaml"
 #: Algorithms whose runs do not resume from a checkpoint (the node refuses ``resume``).
 NOT_RESUMABLE = frozenset({PPO})
 PROGRESS_RE = re.compile(r"steps ([0-9.e+]+)/([0-9.e+]+)")
-#: Seconds between rewrites of the status page (it is also rewritten as runs start and end).
+#: Default seconds between rewrites of the status page (also rewritten as runs start and end).
 STATUS_INTERVAL_S = 10.0
 
 
@@ -123,7 +123,8 @@ def start_pools(families: set[str], count: int, env: dict[str, str],
 
 
 def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
-            evaluators: int, network: bool, log_interval_s: float = 10.0) -> int:
+            evaluators: int, network: bool, log_interval_s: float = 10.0,
+            status_interval_s: float = STATUS_INTERVAL_S) -> int:
     runs_dir = study_dir / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     todo = [r for r in runs if run_state(runs_dir / r.run_id) != "done"]
@@ -170,7 +171,7 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
             if now - last >= log_interval_s:
                 last = now
                 print(status_line(runs_dir, runs, running, done, failed, now - t0), flush=True)
-            if changed or now - status.written >= STATUS_INTERVAL_S:
+            if changed or now - status.written >= status_interval_s:
                 status.write(running, failed,
                              status_line(runs_dir, runs, running, done, failed, now - t0))
     except KeyboardInterrupt:
@@ -271,11 +272,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="where studies/<name>/ goes (default: studies)")
     parser.add_argument("--network", action="store_true",
                         help="let DDS discovery leave this machine (evaluators elsewhere)")
+    parser.add_argument("--status-interval", type=float, default=STATUS_INTERVAL_S,
+                        metavar="S", help="seconds between rewrites of studies/<name>/status.html"
+                        f" (default {STATUS_INTERVAL_S:g}; also rewritten as runs start and end)")
     parser.add_argument("--dry-run", action="store_true", help="list the runs and their state")
     args = parser.parse_args(argv)
     for name in ("parallel", "evaluators"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if not args.status_interval > 0:
+        parser.error(f"--status-interval must be > 0 seconds, got {args.status_interval}")
     if args.seeds is not None and args.seeds < 1:
         parser.error(f"--seeds must be >= 1, got {args.seeds}")
     try:
@@ -293,7 +299,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{run_state(study_dir / 'runs' / run.run_id):8} {run.run_id}  {run.overrides}")
         return 0
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop the children as on Ctrl-C
-    return execute(study, runs, study_dir, args.parallel, args.evaluators, args.network)
+    return execute(study, runs, study_dir, args.parallel, args.evaluators, args.network,
+                   status_interval_s=args.status_interval)
 
 
 if __name__ == "__main__":

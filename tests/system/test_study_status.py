@@ -28,7 +28,7 @@ problems: {double_pole: params/double_pole.yaml}
 algorithms: [openai_es, snes]
 seeds: 1
 overrides: {popsize: 6, episodes: 2, max_steps: 50, post_eval_episodes: 2, final_test_episodes: 2,
-            total_steps: 30000, lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}
+            total_steps: 20000, lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}
 """
 RUNS = ["double_pole-openai_es-base-s1", "double_pole-snes-base-s1"]
 pytestmark = pytest.mark.skipif(BROWSER is None, reason="no chromium binary on PATH "
@@ -61,8 +61,9 @@ def test_the_status_page_renders_the_runs_while_the_study_runs(tmp_path):
     page = tmp_path / "studies/live/status.html"
     proc = subprocess.Popen([sys.executable, "-m", "es_optimizer.experiment_cli", str(spec),
                              "--studies-dir", str(tmp_path / "studies"), "--evaluators", "1",
-                             "--parallel", "1"], cwd=REPO, env=isolated_ros_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             "--parallel", "1", "--status-interval", "1"], cwd=REPO,
+                            env=isolated_ros_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
     try:
         # the first run is under way and has a curve on the page
         deadline = time.monotonic() + 180
@@ -70,7 +71,8 @@ def test_the_status_page_renders_the_runs_while_the_study_runs(tmp_path):
             assert proc.poll() is None, proc.stdout.read()
             assert time.monotonic() < deadline, "no running run with a curve on the page"
             text = page.read_text() if page.exists() else ""
-            if 'data-state="running"' in text and "data:image/png" in text:
+            running = re.search(r'data-run="([^"]+)" data-state="running"', text)
+            if running and f'alt="{running[1]}"' in text:
                 break
             time.sleep(0.2)
         dom = render(text, tmp_path)
