@@ -59,17 +59,16 @@ class RunView:
 
     @property
     def fraction(self) -> float:
-        """Share of the budget used (1 for a finished run)."""
-        if self.state == "done":
-            return 1.0
-        return min(1.0, self.used / self.budget) if self.budget > 0 else 0.0
+        """Share of the budget used, at most 1 (the last generation may overrun the budget);
+        NaN while the budget is not known."""
+        return min(1.0, self.used / self.budget) if self.budget > 0 else math.nan
 
 
 def eta_s(elapsed_s: float, fraction: float, start_fraction: float) -> float:
     """Seconds left if the run goes on at the pace it kept since this session started it
     (at ``start_fraction`` of its budget: a resumed run); NaN before it has made progress."""
     gained = fraction - start_fraction
-    if not math.isfinite(elapsed_s) or gained <= 0:
+    if not (math.isfinite(elapsed_s) and math.isfinite(gained)) or gained <= 0:
         return math.nan
     return max(0.0, elapsed_s * (1.0 - fraction) / gained)
 
@@ -90,11 +89,12 @@ def _value(x: float) -> str:
 
 def _row(view: RunView) -> str:
     share = 100.0 * view.fraction
+    progress = (f'<progress max="100" value="{share:.1f}"></progress> {share:.1f} % '
+                f"({view.used:,.0f} of {view.budget:,.0f})" if math.isfinite(share) else "-")
     cells = [
         html.escape(view.run_id),
         f'<span class="{html.escape(view.state)}">{html.escape(view.state)}</span>',
-        f'<progress max="100" value="{share:.1f}"></progress> {share:.1f} %'
-        + (f" ({view.used:,.0f} of {view.budget:,.0f})" if view.budget else ""),
+        progress,
         str(view.generations),
         _value(view.best),
         duration(view.elapsed_s),
@@ -109,7 +109,7 @@ def _figure(view: RunView) -> str:
     data = base64.b64encode(view.curve_png).decode()
     return (f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(view.run_id)}">'
             f"<figcaption>{html.escape(view.run_id)}: {view.generations} generations, "
-            f"{100 * view.fraction:.0f} % of the budget</figcaption></figure>")
+            f"budget used {view.used:,.0f} of {view.budget:,.0f}</figcaption></figure>")
 
 
 def page(study: str, views: list[RunView], headline: str, updated: str,
@@ -167,7 +167,7 @@ class StatusPage:
         self.study_dir, self.study, self.refresh_s = Path(study_dir), study, refresh_s
         self.reads = 0  # bags read so far
         self._seen: dict[str, _Seen] = {}
-        self._start_fraction: dict[str, float] = {}  # each run's share when first seen
+        self._start_fraction: dict[str, float] = {}  # each run's share when it started
         self._busy_s = 0.0  # time spent reading and drawing
         self._since = time.monotonic()
 
@@ -217,7 +217,10 @@ class StatusPage:
                        curve_png=seen.curve_png)
         if run.started is None:
             return view
-        start = self._start_fraction.setdefault(run.run_id, view.fraction)
+        # where the run stood when this session started it: what its bag held then (a resumed
+        # run), else nothing
+        start = self._start_fraction.setdefault(
+            run.run_id, min(1.0, seen.used / seen.budget) if seen.budget > 0 else 0.0)
         elapsed = now - run.started
         return replace(view, elapsed_s=elapsed, eta_s=eta_s(elapsed, view.fraction, start))
 

@@ -21,12 +21,13 @@ def test_eta_goes_by_the_pace_since_this_session_started_the_run():
     assert eta_s(60.0, 0.25, 0.0) == 180.0
     assert eta_s(60.0, 0.75, 0.5) == 60.0  # resumed at half its budget
     assert math.isnan(eta_s(60.0, 0.5, 0.5)) and math.isnan(eta_s(math.nan, 0.5, 0.0))
+    assert math.isnan(eta_s(60.0, math.nan, 0.0))  # the budget is not known yet
     assert [duration(s) for s in (12.4, 185, 3725, math.nan)] == [
         "12 s", "3 min 05 s", "1 h 02 min", "-"]
 
 
 def test_the_page_has_a_row_per_run_and_reloads_only_while_the_study_runs():
-    views = [RunView("a-s1", "done", 900, 1000, 12.5, 9),
+    views = [RunView("a-s1", "done", 1050, 1000, 12.5, 9),
              RunView("b<s1>", "running", 250, 1000, 3.25, 2, elapsed_s=60.0, eta_s=180.0),
              RunView("c-s1", "new"), RunView("d-s1", "failed", 100, 1000)]
     live = page("demo", views, "[study] 1/4 runs done", "now")
@@ -39,7 +40,10 @@ def test_the_page_has_a_row_per_run_and_reloads_only_while_the_study_runs():
             and "<td>3.25</td>" in running and "<td>1 min 00 s</td>" in running
             and "<td>3 min 00 s</td>" in running)
     done = re.search(r'<tr data-run="a-s1".*?</tr>', live)[0]
-    assert 'value="100.0"' in done and done.endswith("<td>-</td></tr>")  # no ETA when done
+    # the last generation overran the budget: 100 %, and no ETA once done
+    assert "100.0 % (1,050 of 1,000)" in done and done.endswith("<td>-</td></tr>")
+    new = re.search(r'<tr data-run="c-s1".*?</tr>', live)[0]
+    assert "<progress" not in new  # no budget known: no progress shown
     assert "<img" not in live  # no curve given, none drawn
     ended = page("demo", views, "done", "later", refresh_s=None)
     assert "http-equiv" not in ended and "the study has ended" in ended
