@@ -28,7 +28,6 @@ import sys
 import time
 
 import numpy as np
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64MultiArray
@@ -50,6 +49,7 @@ from es_optimizer.controller import (
 from es_optimizer.ros import spinning
 from es_optimizer.ros.convert import packed
 from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
+from es_optimizer.ros.startup import BoundedNode
 
 __all__ = ["SENSOR_QOS", "Controller", "ControllerNode", "main"]
 
@@ -92,7 +92,7 @@ def _joint_map(values: dict, controller: Controller) -> JointStateMap:
     return joints
 
 
-class ControllerNode(Node):
+class ControllerNode(BoundedNode):
     def __init__(self) -> None:
         super().__init__("controller", automatically_declare_parameters_from_overrides=True)
         values = declare_parameters(self, PARAMETERS)

@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus, Generation
 from es_interfaces.srv import Evaluate, RequestWork, SubmitResults
@@ -32,6 +31,7 @@ from es_optimizer.ros.params import ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED_READER, SERVICE
 from es_optimizer.ros.refusals import Refusals
 from es_optimizer.ros.signing import Signer, new_nonce
+from es_optimizer.ros.startup import BoundedNode
 from es_tasks import policies, task_for
 
 PARAMETERS = [
@@ -57,7 +57,7 @@ def default_node_name(family: str) -> str:
     return f"{family}_evaluator_{host}_{os.getpid()}"
 
 
-class EvaluatorNode(Node):
+class EvaluatorNode(BoundedNode):
     def __init__(self, families: list[str], node_name: str | None = None,
                  **node_options: Any) -> None:
         """``node_name`` defaults to :func:`default_node_name`, unique per process; several

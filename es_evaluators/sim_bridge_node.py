@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -37,6 +36,7 @@ from es_evaluators.controller_node import SENSOR_QOS
 from es_optimizer.ros import spinning
 from es_optimizer.ros.convert import packed
 from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
+from es_optimizer.ros.startup import BoundedNode
 
 MODES = ("lockstep", "realtime")
 PARAMETERS = [
@@ -77,7 +77,7 @@ def make_bridge(values: dict[str, Any]) -> SimBridge:
         raise ParameterError(f"task {values['task']!r}: {message}") from err
 
 
-class SimBridgeNode(Node):
+class SimBridgeNode(BoundedNode):
     def __init__(self) -> None:
         super().__init__("sim_bridge", automatically_declare_parameters_from_overrides=True)
         values = declare_parameters(self, PARAMETERS)

@@ -30,6 +30,8 @@ from pathlib import Path
 import yaml
 
 import es_tasks
+from es_optimizer.ros import shm
+from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.run.records import claim_run_id
 
 STOP_GRACE_S = 15.0
@@ -95,6 +97,15 @@ def run_environment(network: bool) -> dict[str, str]:
         env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 200))
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def clean_shared_memory(program: str) -> None:
+    """Remove the Fast DDS shared-memory files no live process uses (es_optimizer.ros.shm)
+    before any node starts, so that one a killed run left half-made cannot stall this one, and
+    say how many went."""
+    cleaning = shm.clean()
+    if cleaning.removed_groups:
+        print(f"{program}: {cleaning.summary()}", flush=True)
 
 
 def node_command(module: str, ros_args: list[str]) -> list[str]:
@@ -295,6 +306,7 @@ def replay_best(run_dir: Path, seconds: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_own_ros("es-evolve")
     parser = make_parser()
     args = parser.parse_intermixed_args(argv)
     if args.evaluators < 0:
@@ -325,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
     logs.mkdir(parents=True, exist_ok=True)
     hint = resume_hint(args.params, args.overrides, run_id)
     env = run_environment(args.network)
+    clean_shared_memory("es-evolve")
     print(f"es-evolve: run {run_id} ({task}, family {family}) on ROS_DOMAIN_ID "
           f"{env['ROS_DOMAIN_ID']}{'' if args.network else ', localhost only'}; "
           f"{args.evaluators} evaluator(s); logs in {logs}", flush=True)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import yaml
 
+from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.run.config import RunConfig
 from es_optimizer.run.post_eval import final_test_here
 from es_optimizer.storage.policy_file import YAML_NAME, load_best_policy, save_final_test
@@ -35,6 +36,7 @@ def load_config(run_dir: Path) -> RunConfig:
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_own_ros("es-test")
     parser = argparse.ArgumentParser(prog="es-test", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", type=Path, help="a run directory, e.g. runs/ant-s1-...")
     parser.add_argument("--episodes", type=int, default=None,

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any
 
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.node import Node
 
 from es_interfaces.msg import EvaluatorStatus
 from es_interfaces.srv import RequestWork, SubmitResults
@@ -47,6 +46,7 @@ from es_optimizer.ros.spread import (
     judge,
     takers,
 )
+from es_optimizer.ros.startup import BoundedNode
 from es_optimizer.run.config import PARAMETERS, ConfigError, RunConfig, configure
 from es_optimizer.run.post_eval import (
     EpisodeResults,
@@ -76,7 +76,7 @@ def open_driver(config: RunConfig, task: Task, run_dir: RunDirectory,
     return EvolutionDriver(run_dir.open(config, task, log))
 
 
-class OptimizerNode(Node):
+class OptimizerNode(BoundedNode):
     """Publishers, services and the generation loop around one run driver."""
 
     def __init__(self) -> None:
@@ -93,7 +93,7 @@ class OptimizerNode(Node):
         self.unanswered = Unanswered(UNANSWERED_HOLD * config.lease_timeout_s)
         self.evaluate_clients = EvaluateClients(self)
         self.posts: deque[Judgement | None] = deque()  # one per generation in flight
-        self.out = Publications(self, config, self.task, self.run_dir, self.gate.sign,
+        self.out = Publications(self, config, self.task, self.run_dir, self.gate,
                                 self.spin_for)
         lanes = Lanes(self, run_id, self.on_request_work, self.on_submit_results)
         self.roster = Roster(lanes, run_id, config.family, config.heartbeat_timeout_s, warn)

@@ -20,7 +20,6 @@ from functools import partial
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
@@ -47,6 +46,7 @@ from es_optimizer.ros import dds, names, spinning
 from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
 from es_optimizer.ros.qos import HEARTBEAT, LATCHED, RECENT, STREAM
 from es_optimizer.ros.signing import SecretError, Signer
+from es_optimizer.ros.startup import BoundedNode
 
 PARAMS = [
     ParamSpec("runs_dir", "runs", "directory of runs; the bag goes to <runs_dir>/<run_id>/bag"),
@@ -92,7 +92,7 @@ def subscriber_qos(profile: QoSProfile) -> QoSProfile:
     )
 
 
-class RecorderNode(Node):
+class RecorderNode(BoundedNode):
     """Subscribes to the es topics and feeds a :class:`Recording`."""
 
     def __init__(self) -> None:
@@ -159,8 +159,8 @@ class RecorderNode(Node):
         if self.pub_recorded is None:
             self.pub_recorded = self.create_publisher(
                 RecorderAck, names.recorded_topic(rec.run_id), LATCHED)
-        self.pub_recorded.publish(RecorderAck(run_id=rec.run_id, generation=state[0],
-                                              completed=state[1]))
+        self.pub_recorded.publish(self.signer.sign(RecorderAck(
+            run_id=rec.run_id, generation=state[0], completed=state[1])))
         self._acknowledged = state
 
 

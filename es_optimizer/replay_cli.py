@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from es_optimizer.ros.foreign import use_own_ros
+
 DEFAULT_NAME = "replay.mp4"
 PROGRESS_EVERY = 100  # frames between progress lines on stderr
 HOLD_S = 0.5  # the last frame of an episode stays this long
@@ -277,6 +279,7 @@ def replay(args: argparse.Namespace) -> tuple[list[Path], list[Any]]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_own_ros("es-replay")
     parser = make_parser()
     args = parser.parse_args(argv)
     _check(parser, args)

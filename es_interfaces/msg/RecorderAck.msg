@@ -6,3 +6,4 @@
 string run_id                     # the run this recorder records
 int64 generation                  # latest Generation of the run written to the bag (-1: none yet)
 int64 completed                   # latest generation whose stats are on disk in the bag (-1: none)
+uint8[] signature                 # HMAC-SHA256 under the shared secret (docs/security.md); empty without

@@ -77,6 +77,14 @@ class RequestGate:
             self.refuse("a heartbeat", msg.evaluator_id, unauthentic)
         return not unauthentic
 
+    def acknowledgement(self, msg: Any) -> bool:
+        """Whether a recorder's acknowledgement may be believed (a forged one would release the
+        first generation before the bag has it, and drop kept generations from the outbox)."""
+        unauthentic = self.signer.check(msg)
+        if unauthentic:
+            self.refuse("a recorder acknowledgement", msg.run_id, unauthentic)
+        return not unauthentic
+
     def evaluation(self, response: Any, nonce: int, evaluator: str) -> bool:
         """Whether an ~/evaluate answer to the request of ``nonce`` is authentic."""
         unauthentic = self.signer.check(response, nonce)

@@ -19,6 +19,7 @@ from es_interfaces.msg import FinalTest, Generation, GenerationStats, Policy
 from es_optimizer.dispatch.driver import Outcome
 from es_optimizer.evaluation import GenerationWork
 from es_optimizer.ros import convert, names
+from es_optimizer.ros.gate import RequestGate
 from es_optimizer.ros.qos import LATCHED, RECENT, STREAM
 from es_optimizer.ros.recorder_link import RecorderLink
 from es_optimizer.run.config import RunConfig
@@ -34,8 +35,8 @@ class Publications:
     directory's writes."""
 
     def __init__(self, node: Node, config: RunConfig, task: Task, run_dir: RunDirectory,
-                 sign: Callable[[Any], Any], spin: Callable[[float], None]) -> None:
-        self.task, self.run_dir, self.sign = task, run_dir, sign
+                 gate: RequestGate, spin: Callable[[float], None]) -> None:
+        self.task, self.run_dir, self.sign = task, run_dir, gate.sign
         self.publishers_by_topic = {
             topic: (node.create_publisher(kind, topic, qos), kind) for topic, kind, qos in (
                 (names.GENERATION, Generation, RECENT), (names.STATS, GenerationStats, STREAM),
@@ -45,7 +46,8 @@ class Publications:
         if config.wait_for_recorder:
             outbox = Outbox(run_dir.path / "outbox", run_dir.writes)
             self.recorder = RecorderLink(node, config.run_id, outbox, config.recorder_timeout_s,
-                                         spin, self.publishers_by_topic)
+                                         spin, self.publishers_by_topic,
+                                         gate.acknowledgement)
 
     def publish(self, topic: str, msg: Any) -> None:
         """Sign and publish one of the run's messages (and note it for the recorder link)."""

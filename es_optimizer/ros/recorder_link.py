@@ -26,10 +26,12 @@ class RecorderLink:
 
     def __init__(self, node: Node, run_id: str, outbox: Outbox, timeout_s: float,
                  spin: Callable[[float], None],
-                 publishers: dict[str, tuple[Any, type]]) -> None:
-        """``publishers``: topic -> (publisher, message type) of what is re-sent."""
+                 publishers: dict[str, tuple[Any, type]],
+                 authentic: Callable[[Any], bool]) -> None:
+        """``publishers``: topic -> (publisher, message type) of what is re-sent;
+        ``authentic``: whether an acknowledgement is the recorder's (its signature)."""
         self.run_id, self.outbox, self.timeout_s, self.spin = run_id, outbox, timeout_s, spin
-        self.publishers = publishers
+        self.publishers, self.authentic = publishers, authentic
         self.log = node.get_logger()
         self.node = node
         self.generation: int | None = None  # latest Generation the recorder wrote
@@ -43,7 +45,7 @@ class RecorderLink:
                                  LATCHED)
 
     def _on_ack(self, msg: RecorderAck) -> None:
-        if msg.run_id != self.run_id:
+        if msg.run_id != self.run_id or not self.authentic(msg):
             return
         fresh = self.heard and msg.generation < 0  # a recorder (re)started during the run
         self.heard = True

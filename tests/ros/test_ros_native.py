@@ -23,6 +23,8 @@ import ament_index_python
 import pytest
 import ros2run_like
 
+from conftest import REPO
+
 SYSTEM_PYTHON = Path("/usr/bin/python3")
 PREFIX = Path(sys.prefix)
 SETUP_DIR = PREFIX / "share/es_ros2"
@@ -122,3 +124,47 @@ def test_a_distro_python_finds_and_starts_the_executables(distro, ros_env, tmp_p
         for package, executable, _ in ros2run_like.listed_executables()
     }
     ros2run_like.two_generation_run(lookup, env, tmp_path)
+
+
+CONSOLE_SCRIPTS = ("es-evolve", "es-experiment", "es-inspect", "es-report", "es-replay",
+                   "es-test")
+
+
+def sourced_shell(distro: dict[str, str], ros_env: dict[str, str]) -> dict[str, str]:
+    """A shell where the distro's setup.bash was sourced (this environment's bin/ on PATH, as
+    after activating it) on the test's private DDS domain."""
+    env = {**distro, "PATH": f"{PREFIX / 'bin'}:{distro['PATH']}"}
+    env.update({name: value for name, value in ros_env.items()
+                if name.startswith(("ROS_", "RMW_", "FASTDDS_")) or name == "PYTHONUNBUFFERED"})
+    return env
+
+
+@pytest.mark.parametrize("script", CONSOLE_SCRIPTS)
+def test_the_console_scripts_start_in_a_shell_with_the_distro_sourced(distro, ros_env, script):
+    result = subprocess.run([str(PREFIX / "bin" / script), "--help"],
+                            env=sourced_shell(distro, ros_env), capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "usage:" in result.stdout
+    assert "a ROS 2 distro is sourced in this shell" in result.stderr
+
+
+def test_es_evolve_runs_in_a_shell_with_the_distro_sourced(distro, ros_env, tmp_path):
+    """Its nodes are started by the environment's interpreter: with the distro's PYTHONPATH
+    and libraries left in, the optimizer would import the distro's rclpy and fail."""
+    result = subprocess.run(
+        [str(PREFIX / "bin/es-evolve"), str(REPO / "params/double_pole.yaml"), "--evaluators",
+         "1", "popsize:=4", "episodes:=2", "post_eval_episodes:=2", "max_steps:=50",
+         "max_generations:=2", f"runs_dir:={tmp_path / 'runs'}", "run_id:=sourced"],
+        cwd=tmp_path, env=sourced_shell(distro, ros_env), capture_output=True, text=True,
+        timeout=300)
+    out = result.stdout + result.stderr
+    assert result.returncode == 0, out
+    assert "finished sourced: 2 generations" in out
+
+
+def test_a_shell_without_a_distro_is_left_as_it_is(tmp_path):
+    from es_optimizer.ros.foreign import without_foreign_ros
+
+    env = {"PATH": "/usr/bin", "PYTHONPATH": str(tmp_path), "LD_LIBRARY_PATH": str(tmp_path)}
+    assert without_foreign_ros(env) == env

@@ -156,6 +156,28 @@ def test_no_recorder_acknowledgement_aborts_with_a_clear_error(tmp_path):
         system.log(opt)
 
 
+def test_with_a_shared_secret_a_forged_recorder_acknowledgement_releases_nothing(tmp_path):
+    """No recorder runs; a node without the secret acknowledges generation after generation on
+    the run's /es/run/<token>/recorded. Believed, it would release generation 0 and empty the
+    outbox; refused, the run ends as one whose recorder never answered."""
+    env = {**isolated_ros_env(), "ES_ROS2_SECRET": "a test secret of 32 bytes or so.."}
+    system = System(tmp_path, env)
+    params = system.params(**RECORDED_RUN, run_id="acked", recorder_timeout_s=4.0)
+    try:
+        system.env = {k: v for k, v in env.items() if k != "ES_ROS2_SECRET"}
+        system.start_script(REPO / "tests/peers/ack_forger.py", "acked", "30", name="forger")
+        system.env = env
+        system.evaluator(0)
+        opt = system.optimizer(params)
+        assert system.finish(opt, timeout=90) == 3, system.log(opt)
+    finally:
+        system.stop_all()
+    log = system.log(opt)
+    assert "the recorder of run acked did not acknowledge generation 0 within 4.0 s" in log
+    assert "refused a recorder acknowledgement from 'acked': it is not signed" in log or \
+        "refused a recorder acknowledgement from 'acked': its signature does not match" in log
+
+
 def test_with_a_shared_secret_a_node_without_it_can_neither_feed_nor_forge(tmp_path,
                                                                             reference):
     """ES_ROS2_SECRET set for the run's nodes; a rogue node on the same domain forges a
