@@ -5,9 +5,9 @@ files rosidl generated the runtime types from, so a bag's metadata records the s
 (``es_interfaces/msg/Generation``) and type hashes a ROS 2 recorder would. The definition a
 bag embeds for each topic (the MCAP schema record, the ``ros2msg`` text that Foxglove and
 Lichtblick decode by) is likewise the installed text, comments included, followed by that of
-every message it nests, each after rosbag2's separator line and ``MSG: <package>/<Name>``:
-what ROS 2's own recorder embeds, where rosbags alone would embed a definition regenerated
-from the parsed fields, without the comments that document them.
+every message it nests, each after the separator line and ``MSG: <package>/<Name>`` of the
+``ros2msg`` format; rosbags alone would embed a definition regenerated from the parsed fields,
+constants first and without the comments that document each field.
 """
 
 from __future__ import annotations
