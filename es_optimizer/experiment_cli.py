@@ -33,6 +33,7 @@ import yaml
 
 import es_tasks
 from es_optimizer.evolve_cli import (
+    clean_shared_memory,
     node_command,
     parameter_override,
     read_params,
@@ -41,6 +42,7 @@ from es_optimizer.evolve_cli import (
     stop,
 )
 from es_optimizer.ppo.options import ALGORITHM as PPO
+from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.study.spec import RunSpec, Study, StudyError, load_study, shard
 from es_optimizer.study.status import RunInput, StatusPage
 
@@ -136,6 +138,7 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     if not todo:
         return 0
     env = run_environment(network)
+    clean_shared_memory("es-experiment")
     families = {family_of_params(r.params_file) for r in todo}
     pool = start_pools(families, evaluators, env, study_dir / "logs")
     print(f"es-experiment: {evaluators} evaluator(s) per family {sorted(families)} on "
@@ -256,6 +259,7 @@ def parse_shard(text: str) -> tuple[int, int]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_own_ros("es-experiment")
     parser = argparse.ArgumentParser(prog="es-experiment", description=__doc__.split("\n\n")[0])
     parser.add_argument("study", type=Path, help="study file, e.g. studies/table1.yaml")
     parser.add_argument("--scale", type=float, default=None,

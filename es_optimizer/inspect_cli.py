@@ -23,6 +23,7 @@ import numpy as np
 from es_optimizer.bag import tensorboard
 from es_optimizer.bag.reader import ROW_FIELDS, BagError, RunRecord, learning_curve_png, read_run
 from es_optimizer.evaluation import canonical_yaml
+from es_optimizer.ros.foreign import use_own_ros
 
 #: (heading, StatsRow field, format) of the printed table.
 COLUMNS = (
@@ -179,6 +180,7 @@ def write_csv(run: RunRecord, path: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    use_own_ros("es-inspect")
     parser = argparse.ArgumentParser(
         prog="es-inspect", description="Summarise an es_ros2 run from its bag."
     )

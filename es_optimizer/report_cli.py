@@ -18,6 +18,7 @@ from pathlib import Path
 
 from es_optimizer.bag import tensorboard
 from es_optimizer.bag.reader import BagError, read_run
+from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.study.report import write_report
 from es_optimizer.study.spec import parse_run_id
 
@@ -40,6 +41,7 @@ def write_tensorboard(study_dir: Path, logdir: Path) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_own_ros("es-report")
     parser = argparse.ArgumentParser(prog="es-report", description=__doc__.split("\n\n")[0])
     parser.add_argument("study_dir", type=Path, help="a study directory, e.g. studies/table1")
     parser.add_argument("--out", type=Path, default=None, help="output directory "
