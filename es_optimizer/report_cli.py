@@ -17,27 +17,18 @@ import sys
 from pathlib import Path
 
 from es_optimizer.bag import tensorboard
-from es_optimizer.bag.reader import BagError, read_run
 from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.study.report import write_report
-from es_optimizer.study.spec import parse_run_id
+from es_optimizer.study.results import read_study_runs
 
 
 def write_tensorboard(study_dir: Path, logdir: Path) -> list[str]:
     """Every run of the study as the TensorBoard run named by its cell; returns one line per
     run (what was written, or why a run was left out)."""
-    lines = []
-    for run_dir in sorted((study_dir / "runs").glob("*")):
-        if parse_run_id(run_dir.name) is None or not run_dir.is_dir():
-            continue
-        try:
-            run = read_run(run_dir / "bag", arrays=False)
-        except BagError as exc:
-            lines.append(f"left out {run_dir.name}: {exc}")
-            continue
-        written = tensorboard.write_run(run, logdir, run_dir.name)
-        lines.append(f"wrote {written} ({len(run.rows)} generations)")
-    return lines
+    runs, unreadable = read_study_runs(study_dir)
+    lines = [f"wrote {tensorboard.write_run(run, logdir, run_id)} ({len(run.rows)} generations)"
+             for run_id, _, run in runs]
+    return lines + [f"left out {line}" for line in unreadable]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -51,20 +51,25 @@ class RunResult:
         return math.isfinite(self.final_fitness)
 
 
-def collect(study_dir: Path) -> tuple[list[RunResult], list[str]]:
-    """Every run of ``study_dir``/runs, and the directories that are not readable runs."""
-    results, unreadable = [], []
+def read_study_runs(study_dir: Path) -> tuple[list[tuple[str, dict, RunRecord]], list[str]]:
+    """(run id, its cell, its bag's record) of every run of ``study_dir``/runs, in run-id
+    order, and one line for each run directory whose bag cannot be read."""
+    runs, unreadable = [], []
     for run_dir in sorted((Path(study_dir) / "runs").glob("*")):
         cell = parse_run_id(run_dir.name)
         if cell is None or not run_dir.is_dir():
             continue
         try:
-            record = read_run(run_dir / "bag", arrays=False)
+            runs.append((run_dir.name, cell, read_run(run_dir / "bag", arrays=False)))
         except BagError as exc:
             unreadable.append(f"{run_dir.name}: {exc}")
-            continue
-        results.append(from_record(run_dir.name, cell, record))
-    return results, unreadable
+    return runs, unreadable
+
+
+def collect(study_dir: Path) -> tuple[list[RunResult], list[str]]:
+    """Every run of ``study_dir``/runs, and the directories that are not readable runs."""
+    runs, unreadable = read_study_runs(study_dir)
+    return [from_record(run_id, cell, record) for run_id, cell, record in runs], unreadable
 
 
 def from_record(run_id: str, cell: dict, record: RunRecord) -> RunResult:

@@ -359,7 +359,7 @@ class Humanoid(_FallingEnv):
         free joint's ``qfrc_actuator``) are always 0, which is why v5 dropped them; they are
         kept so that the paper's 376-input policies (166,673 parameters with 2 × 256 hidden
         units) fit. Like gymnasium's v4, and unlike gym's v2/v3 on mujoco-py ≥ 2.0 (MuJoCo
-        2.0 stopped calling ``mj_rnePostConstraint``, openai/gym issue #1541), the contact
+        2.0 stopped calling ``mj_rnePostConstraint``, docs/mujoco_versions.md), the contact
         forces ``cfrc_ext`` are computed after every step (gymnasium's ``MujocoEnv`` calls
         ``mj_rnePostConstraint``), so once a foot touches the floor they are non-zero and
         large (of the order of 10³), not the zeros a policy trained on MuJoCo 2.0 saw.

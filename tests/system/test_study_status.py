@@ -13,14 +13,10 @@ import sys
 import time
 
 import pytest
+from browser import BROWSER, NO_BROWSER, rendered_dom
 
 from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
-
-# the browser helpers of es-report's browser test, whose directory pytest puts on the path
-# only for its own tests
-sys.path.insert(0, str(REPO / "tests/unit/study"))
-from test_report_browser import BROWSER, FLAGS, PROBE
 
 STUDY = """
 name: live
@@ -31,18 +27,13 @@ overrides: {popsize: 6, episodes: 2, max_steps: 50, post_eval_episodes: 2, final
             total_steps: 20000, lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}
 """
 RUNS = ["double_pole-openai_es-base-s1", "double_pole-snes-base-s1"]
-pytestmark = pytest.mark.skipif(BROWSER is None, reason="no chromium binary on PATH "
-                                "(apt-get install -y chromium); .ci/run installs it")
+pytestmark = pytest.mark.skipif(BROWSER is None, reason=NO_BROWSER)
 
 
 def render(page, tmp_path) -> str:
-    """The DOM chromium makes of ``page`` (a copy with the image probe), after its load."""
-    probe = tmp_path / f"probe_{time.monotonic_ns()}.html"
-    probe.write_text(page.replace("</body>", PROBE + "</body>"))
-    # a virtual time short of the page's own reload, so the DOM is that of this load
-    return subprocess.run([BROWSER, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
-                           "--virtual-time-budget=3000", "--dump-dom", probe.as_uri()],
-                          capture_output=True, text=True, timeout=120).stdout
+    """The DOM chromium makes of ``page``, after its load: a virtual time short of the page's
+    own reload, so the DOM is that of this load."""
+    return rendered_dom(page, tmp_path, virtual_time_ms=3000)
 
 
 def rows(dom: str) -> dict[str, str]:
