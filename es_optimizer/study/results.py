@@ -45,6 +45,10 @@ class RunResult:
     step_budget: int = 0
     abs_weight_sd: float = math.nan  # sd of |w| over the tested policy's weights
     num_params: int = 0
+    #: the score that made the tested policy the run's best (its post-evaluation, or its
+    #: training episodes where the run has none) and the generation it came from
+    selection_fitness: float = math.nan
+    best_generation: int = -1
 
     @property
     def complete(self) -> bool:
@@ -90,7 +94,9 @@ def from_record(run_id: str, cell: dict, record: RunRecord) -> RunResult:
         budget_unit=str(params.get("budget_unit", "steps")),
         step_budget=int(params.get("step_budget", 0)),
         abs_weight_sd=_tested_weights_sd(record),
-        num_params=int(test.num_params) if test else 0)
+        num_params=int(test.num_params) if test else 0,
+        selection_fitness=test.selection_fitness if test else math.nan,
+        best_generation=int(test.generation) if test else -1)
 
 
 def holder_measure(best_so_far: np.ndarray, measure: np.ndarray) -> np.ndarray:

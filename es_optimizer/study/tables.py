@@ -457,6 +457,8 @@ def run_records(results: list[RunResult]) -> list[dict]:
             "budget_used": int(r.steps[-1]) if len(r.steps) else 0,
             "budget": r.step_budget, "budget_unit": r.budget_unit,
             "final_test_reward": r.final_fitness if r.complete else "",
+            "selection_reward": r.selection_fitness if r.complete else "",
+            "best_generation": r.best_generation if r.complete else "",
             "abs_w_mean": r.final_abs_weight if r.complete else "",
             "abs_w_sd_over_weights": r.abs_weight_sd if r.complete else "",
             "num_params": r.num_params or "",

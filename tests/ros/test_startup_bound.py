@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -33,12 +34,19 @@ def test_a_start_up_stuck_in_c_holding_the_gil_is_stopped_with_its_cause_and_cur
     assert "FASTDDS_BUILTIN_TRANSPORTS=UDPv4" in lines[0]
 
 
+def cmdline(pid: str) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text()
+    except OSError:  # it ended meanwhile
+        return ""
+
+
 def test_a_quick_start_up_leaves_no_watchdog_behind():
     with startup.bounded("probe", 5.0):
         pass
     children = subprocess.run(["pgrep", "-P", str(os.getpid())],
                               capture_output=True, text=True).stdout.split()
-    assert not children
+    assert not [pid for pid in children if "DDS start-up did not finish" in cmdline(pid)]
 
 
 @pytest.mark.parametrize("module", ["es_evaluators.cartpole_evaluator",

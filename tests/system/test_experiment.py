@@ -5,6 +5,7 @@ redoing the finished runs; es-report draws its tables and curves from the bags."
 
 from __future__ import annotations
 
+import csv
 import os
 import re
 import signal
@@ -122,6 +123,10 @@ def test_report_has_the_tables_and_plotted_curves(one_at_a_time, tmp_path):
     assert "Figure 1" in text  # the double pole is one of Table 1's problems
     assert (tmp_path / "table1.csv").read_text().count("\n") == 3  # header + 2 columns
     assert (tmp_path / "runs.csv").read_text().count("\n") == 5  # header + every run
+    for row in csv.DictReader((tmp_path / "runs.csv").read_text().splitlines()):
+        test = read_run(one_at_a_time / "runs" / row["run_id"] / "bag").final_test
+        assert float(row["selection_reward"]) == test.selection_fitness
+        assert int(row["best_generation"]) == test.generation
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and "data:image/png;base64," in html
     image = matplotlib.image.imread(tmp_path / "figure_reward.png")[..., :3]

@@ -157,5 +157,6 @@ def test_the_per_run_csv_holds_every_run(tmp_path):
         ("hopper-openai_es-base-s3", "3", "False")]
     assert [float(r["final_test_reward"]) for r in rows[:2]] == [10.0, 11.0]
     assert rows[2]["final_test_reward"] == "" and rows[0]["distance_m"] == "1.0"
+    assert rows[2]["selection_reward"] == rows[2]["best_generation"] == ""  # incomplete
     text = (tmp_path / "report.md").read_text()
     assert "2 complete runs of 3" in text and "hopper-openai_es-base-s3" in text
