@@ -37,6 +37,19 @@ def params_file(path: Path, **parameters) -> Path:
     return path
 
 
+def double_pole_study(name: str, seeds: int, total_steps: int, final_test_episodes: int) -> str:
+    """A study file of OpenAI-ES and sNES runs on a double pole small enough for a test."""
+    return f"""
+name: {name}
+problems: {{double_pole: params/double_pole.yaml}}
+algorithms: [openai_es, snes]
+seeds: {seeds}
+overrides: {{popsize: 6, episodes: 2, max_steps: 50, post_eval_episodes: 2,
+            final_test_episodes: {final_test_episodes}, total_steps: {total_steps},
+            lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}}
+"""
+
+
 class System:
     """The processes of one run; every one is killed when the test ends."""
 

@@ -16,18 +16,12 @@ import time
 import matplotlib.image
 import numpy as np
 import pytest
+from system import double_pole_study
 
 from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
 
-TINY = """
-name: tiny
-problems: {double_pole: params/double_pole.yaml}
-algorithms: [openai_es, snes]
-seeds: 2
-overrides: {popsize: 6, episodes: 2, max_steps: 50, post_eval_episodes: 2, final_test_episodes: 5,
-            total_steps: 4000, lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}
-"""
+TINY = double_pole_study("tiny", seeds=2, total_steps=4000, final_test_episodes=5)
 RUNS = [f"double_pole-{a}-base-s{s}" for s in (1, 2) for a in ("openai_es", "snes")]
 
 

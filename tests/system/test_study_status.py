@@ -14,18 +14,12 @@ import time
 
 import pytest
 from browser import BROWSER, NO_BROWSER, rendered_dom
+from system import double_pole_study
 
 from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
 
-STUDY = """
-name: live
-problems: {double_pole: params/double_pole.yaml}
-algorithms: [openai_es, snes]
-seeds: 1
-overrides: {popsize: 6, episodes: 2, max_steps: 50, post_eval_episodes: 2, final_test_episodes: 2,
-            total_steps: 20000, lease_timeout_s: 5.0, heartbeat_timeout_s: 3.0}
-"""
+STUDY = double_pole_study("live", seeds=1, total_steps=20000, final_test_episodes=2)
 RUNS = ["double_pole-openai_es-base-s1", "double_pole-snes-base-s1"]
 pytestmark = pytest.mark.skipif(BROWSER is None, reason=NO_BROWSER)
 
