@@ -77,8 +77,6 @@ class GenerationWork:
         return int(self.episode_seeds.shape[-1])
 
 
-
-
 _YAML: dict[tuple[str, bool], str] = {}
 
 

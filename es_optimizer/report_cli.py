@@ -19,13 +19,13 @@ from pathlib import Path
 from es_optimizer.bag import tensorboard
 from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.study.report import write_report
-from es_optimizer.study.results import read_study_runs
+from es_optimizer.study.results import StudyRuns, read_study_runs
 
 
-def write_tensorboard(study_dir: Path, logdir: Path) -> list[str]:
-    """Every run of the study as the TensorBoard run named by its cell; returns one line per
+def write_tensorboard(study_runs: StudyRuns, logdir: Path) -> list[str]:
+    """Every run of a study as the TensorBoard run named by its cell; returns one line per
     run (what was written, or why a run was left out)."""
-    runs, unreadable = read_study_runs(study_dir)
+    runs, unreadable = study_runs
     lines = [f"wrote {tensorboard.write_run(run, logdir, run_id)} ({len(run.rows)} generations)"
              for run_id, _, run in runs]
     return lines + [f"left out {line}" for line in unreadable]
@@ -47,11 +47,12 @@ def main(argv: list[str] | None = None) -> int:
             tensorboard.check_logdir(args.tensorboard)
         except ValueError as err:
             parser.error(str(err))
-    report = write_report(args.study_dir, args.out)
+    study_runs = read_study_runs(args.study_dir)  # once, for the report and TensorBoard
+    report = write_report(args.study_dir, args.out, study_runs)
     print(report.read_text())
     print(f"es-report: wrote {report} and {report.with_suffix('.html')}")
     if args.tensorboard is not None:
-        for line in write_tensorboard(args.study_dir, args.tensorboard):
+        for line in write_tensorboard(study_runs, args.tensorboard):
             print(f"es-report: {line}")
         print(f"es-report: look at them with: tensorboard --logdir {args.tensorboard}")
     return 0

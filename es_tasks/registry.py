@@ -68,10 +68,10 @@ def task_for(name: str, options: dict[str, Any]) -> Any:
     """One task instance per (name, options) and process: simulators are costly to build, and
     every lease of a run names the same task."""
     key = (name, _frozen(options))
-    task = _CACHE.get(key)
+    task = _CACHE.pop(key, None)  # re-inserted below: the least recently used goes first
     if task is None:
         task = make(name, **options)
         if len(_CACHE) >= _CACHE_SIZE:
             del _CACHE[next(iter(_CACHE))]
-        _CACHE[key] = task
+    _CACHE[key] = task
     return task

@@ -15,6 +15,7 @@ from es_optimizer.evaluation import GenerationWork
 if TYPE_CHECKING:
     from es_optimizer.run.config import RunConfig
 
+
 def work_of(config: RunConfig, plan: Any) -> GenerationWork:
     """The work description of an :class:`~es_optimizer.run.evolution.GenerationPlan`."""
     return GenerationWork(

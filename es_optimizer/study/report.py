@@ -16,7 +16,7 @@ import html
 from pathlib import Path
 
 from es_optimizer.study.figures import Figure, final_figures, paper_figures
-from es_optimizer.study.results import RunResult, collect
+from es_optimizer.study.results import RunResult, StudyRuns, read_study_runs, results_of
 from es_optimizer.study.tables import (
     Table,
     behaviour_table,
@@ -41,11 +41,14 @@ def write_csv(path: Path, records: list[dict]) -> None:
         writer.writerows(records)
 
 
-def write_report(study_dir: Path, out_dir: Path | None = None) -> Path:
+def write_report(study_dir: Path, out_dir: Path | None = None,
+                 study_runs: StudyRuns | None = None) -> Path:
     """report.md, report.html, table*.csv, runs.csv and the figures under ``out_dir``
-    (default: the study's ``report/``); returns the Markdown file's path."""
+    (default: the study's ``report/``) from ``study_runs`` (default: the study's runs, read
+    now); returns the Markdown file's path."""
     study_dir = Path(study_dir)
-    results, unreadable = collect(study_dir)
+    results, unreadable = results_of(
+        read_study_runs(study_dir) if study_runs is None else study_runs)
     return render(results, unreadable, study_dir.name, f"study {study_dir.name}",
                   Path(out_dir) if out_dir else study_dir / "report")
 

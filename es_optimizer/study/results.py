@@ -55,7 +55,12 @@ class RunResult:
         return math.isfinite(self.final_fitness)
 
 
-def read_study_runs(study_dir: Path) -> tuple[list[tuple[str, dict, RunRecord]], list[str]]:
+#: What :func:`read_study_runs` gives: (run id, cell, record) of each readable run, and one line
+#: for each run directory whose bag cannot be read.
+StudyRuns = tuple[list[tuple[str, dict, RunRecord]], list[str]]
+
+
+def read_study_runs(study_dir: Path) -> StudyRuns:
     """(run id, its cell, its bag's record) of every run of ``study_dir``/runs, in run-id
     order, and one line for each run directory whose bag cannot be read."""
     runs, unreadable = [], []
@@ -70,9 +75,10 @@ def read_study_runs(study_dir: Path) -> tuple[list[tuple[str, dict, RunRecord]],
     return runs, unreadable
 
 
-def collect(study_dir: Path) -> tuple[list[RunResult], list[str]]:
-    """Every run of ``study_dir``/runs, and the directories that are not readable runs."""
-    runs, unreadable = read_study_runs(study_dir)
+def results_of(study_runs: StudyRuns) -> tuple[list[RunResult], list[str]]:
+    """The results of the runs :func:`read_study_runs` read, and the lines of those it could
+    not."""
+    runs, unreadable = study_runs
     return [from_record(run_id, cell, record) for run_id, cell, record in runs], unreadable
 
 

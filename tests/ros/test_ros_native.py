@@ -73,6 +73,13 @@ def sourced(base: dict[str, str], script: str, shell: str = "bash") -> dict[str,
     return {name: value for name, value in pairs if name not in SHELL_NOISE}
 
 
+def on_test_domain(env: dict[str, str], ros_env: dict[str, str]) -> dict[str, str]:
+    """``env`` with the test's DDS settings (its private domain, UDP only: tests/conftest.py)."""
+    return {**env, **{name: value for name, value in ros_env.items()
+                      if name.startswith(("ROS_", "RMW_", "FASTDDS_"))
+                      or name == "PYTHONUNBUFFERED"}}
+
+
 def test_the_file_appends_the_prefix_once_and_nothing_else(distro):
     bash_file = SETUP_DIR / "local_setup.bash"
     once = sourced(distro, f". '{bash_file}'")
@@ -102,9 +109,7 @@ def test_a_distro_python_finds_and_starts_the_executables(distro, ros_env, tmp_p
     """/usr/bin/python3 with the distro's ament_index_python resolves every executable of
     packaging/ros_executables.txt as ros2run does, and the resolved optimizer and evaluator
     run a two-generation evolution together."""
-    env = sourced(distro, f". '{SETUP_DIR / 'local_setup.bash'}'")
-    env.update({name: value for name, value in ros_env.items()
-                if name.startswith(("ROS_", "RMW_")) or name == "PYTHONUNBUFFERED"})
+    env = on_test_domain(sourced(distro, f". '{SETUP_DIR / 'local_setup.bash'}'"), ros_env)
     lookup = [str(SYSTEM_PYTHON), ros2run_like.__file__]
 
     def system_python(*args: str) -> str:
@@ -133,10 +138,7 @@ CONSOLE_SCRIPTS = ("es-evolve", "es-experiment", "es-inspect", "es-report", "es-
 def sourced_shell(distro: dict[str, str], ros_env: dict[str, str]) -> dict[str, str]:
     """A shell where the distro's setup.bash was sourced (this environment's bin/ on PATH, as
     after activating it) on the test's private DDS domain."""
-    env = {**distro, "PATH": f"{PREFIX / 'bin'}:{distro['PATH']}"}
-    env.update({name: value for name, value in ros_env.items()
-                if name.startswith(("ROS_", "RMW_", "FASTDDS_")) or name == "PYTHONUNBUFFERED"})
-    return env
+    return on_test_domain({**distro, "PATH": f"{PREFIX / 'bin'}:{distro['PATH']}"}, ros_env)
 
 
 @pytest.mark.parametrize("script", CONSOLE_SCRIPTS)
