@@ -20,7 +20,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -51,10 +51,26 @@ class EvalConditions:
     action_noise: float = 0.0  # std of the Gaussian noise added to every action
     normaliser: Normaliser | None = None  # applied to observations before the policy
     obs_sample_probability: float = 0.0  # chance that an episode feeds the statistics
+    #: [e] or [k, e] bool: which episodes feed the statistics, chosen by the caller instead of
+    #: each episode stream's first draw (a post-evaluation, whose streams are the same every
+    #: generation while the authors' choice of sampled episodes is new each time); None: drawn
+    episodes_sampled: np.ndarray | None = None
 
     def without_noise(self) -> EvalConditions:
         """The same episodes, noise-free and feeding no statistics (traces, replays)."""
-        return dataclasses.replace(self, action_noise=0.0, obs_sample_probability=0.0)
+        return dataclasses.replace(self, action_noise=0.0, obs_sample_probability=0.0,
+                                   episodes_sampled=None)
+
+
+class ObservationSums(Protocol):
+    """What :meth:`BatchResult.observed` reads of :class:`es_tasks.normaliser.ObsSums`."""
+
+    sampled: np.ndarray  # [k, e] bool
+    sum: np.ndarray  # [k, e, obs_dim]
+    sumsq: np.ndarray  # [k, e, obs_dim]
+    count: np.ndarray  # [k, e]
+
+    def totals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 @dataclass
@@ -74,6 +90,10 @@ class BatchResult:
     obs_sumsq: np.ndarray  # [k, obs_dim] float64
     obs_count: np.ndarray  # [k] float64
     info: dict[str, Any] = field(default_factory=dict)
+    #: the same sums per episode, before they were added up: (sampled [k, e] bool, sum
+    #: [k, e, obs_dim], sumsq [k, e, obs_dim], count [k, e]); kept in the process that ran the
+    #: batch (a post-evaluation feeds the statistics episode by episode), never sent
+    episode_observations: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def fitness(self) -> np.ndarray:
@@ -102,19 +122,29 @@ class BatchResult:
             obs_sumsq=np.concatenate([p.obs_sumsq for p in parts]),
             obs_count=np.concatenate([p.obs_count for p in parts]),
             info=info,
+            episode_observations=_stacked([p.episode_observations for p in parts]),
         )
 
     @classmethod
     def observed(cls, returns: np.ndarray, steps: np.ndarray, behaviour_names: tuple[str, ...],
-                 behaviour: np.ndarray,
-                 observation_sums: tuple[np.ndarray, np.ndarray, np.ndarray],
+                 behaviour: np.ndarray, observation_sums: ObservationSums,
                  info: dict[str, Any] | None = None) -> BatchResult:
         """The result of a batch whose sampled episodes' observations were summed into
-        ``observation_sums`` = (sum, sum of squares, count), as
-        :meth:`es_tasks.normaliser.ObsSums.totals` gives them: every task builds it so."""
-        obs_sum, obs_sumsq, obs_count = observation_sums
+        ``observation_sums`` (an :class:`es_tasks.normaliser.ObsSums`): every task builds it
+        so, with the per-candidate totals and the per-episode sums beside them."""
+        obs_sum, obs_sumsq, obs_count = observation_sums.totals()
+        per_episode = (observation_sums.sampled, observation_sums.sum, observation_sums.sumsq,
+                       observation_sums.count)
         return cls(returns, steps, behaviour_names, behaviour, obs_sum, obs_sumsq, obs_count,
-                   {} if info is None else info)
+                   {} if info is None else info, per_episode)
+
+
+def _stacked(parts: list[tuple[np.ndarray, ...] | None]) -> tuple[np.ndarray, ...] | None:
+    """Per-episode observation sums of several batches, candidates in order (None unless
+    every batch has them)."""
+    if any(part is None for part in parts):
+        return None
+    return tuple(np.concatenate(arrays) for arrays in zip(*parts, strict=True))
 
 
 def episode_stream(noise_key: int, episode_seed: int) -> np.random.Generator:

@@ -35,6 +35,14 @@ class BatchInputs:
         return np.broadcast_to(seeds, (len(self.genomes), seeds.shape[-1])) \
             if seeds.ndim == 1 else seeds
 
+    def sampled(self, drawn: np.ndarray) -> np.ndarray:
+        """[k, e] the episodes that feed the statistics: the caller's choice where the
+        conditions make one (``episodes_sampled``), else ``drawn`` (the streams' draws)."""
+        chosen = self.conditions.episodes_sampled
+        if chosen is None:
+            return drawn
+        return np.array(np.broadcast_to(chosen, np.shape(drawn)), dtype=bool)
+
 
 def _checked_normaliser(normaliser: Normaliser | None, obs_dim: int) -> Normaliser | None:
     if normaliser is None:
@@ -47,6 +55,19 @@ def _checked_normaliser(normaliser: Normaliser | None, obs_dim: int) -> Normalis
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > 0)):
         raise ValueError("normaliser needs finite means and finite positive stds")
     return Normaliser(mean, std, normaliser.clip)
+
+
+def _checked_choice(chosen: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray | None:
+    """``episodes_sampled`` as bools of [e] or [k, e] (the batch's ``shape``), or an error."""
+    if chosen is None:
+        return None
+    array = np.asarray(chosen)
+    if array.dtype != bool:
+        raise ValueError(f"episodes_sampled must be booleans, got {array.dtype}")
+    if array.shape not in (shape[1:], shape):
+        raise ValueError(f"episodes_sampled must be [{shape[1]}] or [{shape[0]}, {shape[1]}] "
+                         f"for {shape[0]} candidates x {shape[1]} episodes, got {array.shape}")
+    return array
 
 
 def batch_inputs(task: Any, genomes: np.ndarray, policy_spec: dict[str, Any],
@@ -87,5 +108,6 @@ def batch_inputs(task: Any, genomes: np.ndarray, policy_spec: dict[str, Any],
                          f"{conditions.obs_sample_probability}")
     checked = EvalConditions(seeds, keys, int(conditions.max_steps), noise,
                              _checked_normaliser(conditions.normaliser, task.obs_dim),
-                             probability)
+                             probability, _checked_choice(conditions.episodes_sampled,
+                                                          (len(genomes), seeds.shape[-1])))
     return BatchInputs(spec, genomes, checked)

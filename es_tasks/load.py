@@ -45,6 +45,7 @@ import numpy as np
 
 from es_tasks.base import BatchResult, EvalConditions, Task
 from es_tasks.inputs import batch_inputs
+from es_tasks.normaliser import ObsSums
 from es_tasks.options import checked
 
 #: Measured seconds per environment step of the real tasks (see the module docstring).
@@ -94,15 +95,11 @@ class LoadTask(Task):
         while (left := wake - time.monotonic()) > 0:  # at least the stated time
             time.sleep(left)
         b, d = len(self.behaviour_names), self.obs_dim
-        return BatchResult(
-            episode_returns=np.repeat(score[:, None], e, axis=1),
-            episode_steps=np.full((k, e), steps, dtype=np.int64),
-            behaviour_names=self.behaviour_names,
-            behaviour=np.zeros((k, e, b)),
-            obs_sum=np.zeros((k, d)),
-            obs_sumsq=np.zeros((k, d)),
-            obs_count=np.zeros(k),
-        )
+        # no observation is summed, even of the episodes a caller chose to sample
+        sums = ObsSums(inputs.sampled(np.zeros((k, e), dtype=bool)), d)
+        return BatchResult.observed(np.repeat(score[:, None], e, axis=1),
+                                    np.full((k, e), steps, dtype=np.int64),
+                                    self.behaviour_names, np.zeros((k, e, b)), sums)
 
 
 def make_humanoid(observation: str = "v5", reward: str = "v5",

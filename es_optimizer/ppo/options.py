@@ -190,7 +190,8 @@ def configure_run(config: Any, values: dict[str, Any]) -> None:
       parameter does not apply, ``net_arch`` sets the network);
     - the held-out evaluation picks the best policy, so it cannot be switched off: where the
       protocol gives none (MuJoCo under ``paper``), it takes the standard protocol's 3;
-    - the centre is not evaluated (there is no population), and a PPO run does not resume.
+    - the centre is not evaluated (there is no population), the held-out evaluation feeds
+      no statistics (VecNormalize's are fed by training alone), and a PPO run does not resume.
     """
     from es_optimizer.run import protocol
 
@@ -211,6 +212,7 @@ def configure_run(config: Any, values: dict[str, Any]) -> None:
                              "evaluation selects the run's best policy")
         config.post_eval_episodes = protocol.STANDARD_POST_EVAL_EPISODES
     config.evaluate_centre = False
+    config.post_eval_feeds_normaliser = False  # PPO's statistics are VecNormalize's own
     if config.resume:
         raise ValueError("a PPO run cannot resume (its envs' states are not checkpointed); "
                          "start a new run_id")

@@ -178,6 +178,8 @@ def evaluate_request(task: str, task_options: dict[str, Any], spec: dict[str, An
     if normaliser is not None:
         request.obs_mean = packed(normaliser.mean, np.float64)
         request.obs_std = packed(normaliser.std, np.float64)
+    if conditions.episodes_sampled is not None:
+        request.sampled_episodes = [bool(s) for s in np.asarray(conditions.episodes_sampled)]
     return request
 
 
@@ -189,16 +191,28 @@ def evaluate_conditions(request: Evaluate.Request) -> EvalConditions:
     normaliser = (Normaliser(unpacked(request.obs_mean, np.float64),
                              unpacked(request.obs_std, np.float64))
                   if request.normalise else None)
+    sampled = None
+    if len(request.sampled_episodes):
+        sampled = np.array([bool(s) for s in request.sampled_episodes], dtype=bool)
+        if sampled.size != request.episodes:
+            raise ValueError(f"{sampled.size} sampled_episodes flags for {request.episodes} "
+                             f"episodes")
     return EvalConditions(episode_seeds, np.array([request.noise_key], dtype=np.int64),
-                          int(request.max_steps), float(request.action_noise), normaliser, 0.0)
+                          int(request.max_steps), float(request.action_noise), normaliser, 0.0,
+                          sampled)
 
 
 def fill_evaluate_response(response: Evaluate.Response, result: BatchResult) -> None:
+    episodes = EpisodeResults.of_batch(result)
     response.fitness = float(result.fitness[0])
-    response.episode_returns = packed(result.episode_returns[0], np.float64)
-    response.episode_steps = packed(result.episode_steps[0], np.uint64)
+    response.episode_returns = packed(episodes.returns, np.float64)
+    response.episode_steps = packed(episodes.steps, np.uint64)
     response.behaviour_names = list(result.behaviour_names)
-    response.behaviour = packed(result.behaviour[0], np.float64)
+    response.behaviour = packed(episodes.behaviour, np.float64)
+    response.obs_dim = int(result.obs_sum.shape[-1])
+    response.obs_sum = packed(episodes.obs_sum, np.float64)
+    response.obs_sumsq = packed(episodes.obs_sumsq, np.float64)
+    response.obs_count = packed(episodes.obs_count, np.float64)
 
 
 def episode_results(response: Evaluate.Response) -> EpisodeResults:
@@ -210,8 +224,15 @@ def episode_results(response: Evaluate.Response) -> EpisodeResults:
                          f"{behaviour.size} behaviour values")
     if not np.isfinite(returns).all():
         raise ValueError("Evaluate response with non-finite episode returns")
+    counts = unpacked(response.obs_count, np.float64)
+    rows, d = counts.size, int(response.obs_dim)
+    sums = [unpacked(field, np.float64) for field in (response.obs_sum, response.obs_sumsq)]
+    if any(s.size != rows * d for s in sums):
+        raise ValueError(f"Evaluate response with {rows} observation rows of {d} values and "
+                         f"{sums[0].size} and {sums[1].size} sums")
     return EpisodeResults(returns, unpacked(response.episode_steps, np.uint64).astype(np.int64),
-                          behaviour.reshape(returns.size, -1), float(response.eval_seconds))
+                          behaviour.reshape(returns.size, -1), float(response.eval_seconds),
+                          sums[0].reshape(rows, d), sums[1].reshape(rows, d), counts)
 
 
 # --- policies and statistics ------------------------------------------------------------

@@ -52,6 +52,9 @@ PARAMETERS: list[ParamSpec] = [
     ParamSpec("final_test_episodes", None, "episodes of the final test of the best policy on "
               "fresh seeds at the end of the run (unset: the task's; 0: none)", int),
     ParamSpec("obs_sample_probability", 0.01, "probability an episode feeds the normaliser"),
+    ParamSpec("post_eval_feeds_normaliser", None, "post-evaluation episodes feed the "
+              "normaliser too, each with obs_sample_probability, before the next generation "
+              "is planned (unset: the protocol's; paper: yes, as the authors' code)", bool),
     ParamSpec("max_generations", 0, "stop after this many generations (0: only the budget)"),
     ParamSpec("run_id", "", "name of the run directory under runs_dir (empty: generated)"),
     ParamSpec("runs_dir", "runs", "where runs/<run_id>/ (checkpoint, bag, policy) live"),
@@ -126,6 +129,7 @@ class RunConfig:
     sigma: float | None = None
     pipeline_depth: int = 1
     centre_after_update: bool = False
+    post_eval_feeds_normaliser: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_yaml(self) -> str:
@@ -262,6 +266,8 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         sigma=values.get("sigma"),
         pipeline_depth=int(values["pipeline_depth"]),
         centre_after_update=bool(unset_or("centre_after_update", chosen.centre_after_update)),
+        post_eval_feeds_normaliser=bool(unset_or("post_eval_feeds_normaliser",
+                                                 chosen.post_eval_feeds_normaliser)),
     )
     for name in ("popsize", "total_steps", "episodes", "max_steps"):
         _positive(name, getattr(config, name))

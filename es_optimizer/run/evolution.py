@@ -3,7 +3,8 @@
 ``plan()`` asks the algorithm for a generation and fixes its evaluation conditions;
 ``conclude()`` takes every candidate's results (however they were produced), merges the
 observation statistics in candidate order, tells the algorithm and picks the champion to
-post-evaluate; ``record_post_eval()`` keeps the best post-evaluated policy, the run's result.
+post-evaluate; ``record_post_eval()`` keeps the best post-evaluated policy, the run's result
+(and, as the authors' code, adds its sampled episodes' observations to the statistics).
 Where the centre is evaluated after the update (``centre_after_update``, the authors'
 salimans.py), the champion is settled in between: ``centre_evaluation()`` gives the new centre
 and its episodes, ``settle_centre()`` weighs its result against the best candidate.
@@ -235,10 +236,12 @@ class Evolution:
 
     def record_post_eval(self, plan: GenerationPlan, champion: Champion, post: EpisodeResults,
                          *, new_episodes: bool = True) -> bool:
-        """Count the post-evaluation's budget (unless its episodes were counted already, as a
-        training score's are); keep the champion if it is the best so far."""
+        """Count the post-evaluation's budget and add the observations of its sampled
+        episodes to the statistics (unless its episodes were counted already, as a training
+        score's are); keep the champion if it is the best so far."""
         if new_episodes:
             self.steps_used += self.budget_of(post.steps)
+            self.stats.merge(post.obs_sum, post.obs_sumsq, post.obs_count)
         fitness = post.fitness
         if self.best is not None and fitness <= self.best.fitness:
             return False

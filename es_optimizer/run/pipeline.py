@@ -16,6 +16,10 @@ cycle of :mod:`es_optimizer.run.local`:
 - a generation is planned only when the run surely goes on: its generation limit is known at
   once, its step budget only after the post-evaluations in flight, so near the end of the
   budget the node waits for them (at most ``depth`` are in flight);
+- a generation is planned only after every post-evaluation whose episodes feed the
+  observation statistics (``post_eval_feeds_normaliser``; which ones do is known when the
+  generation is concluded, about 3 % of them on PyBullet), since the next generation's
+  normaliser includes them;
 - the statistics of g read the algorithm as it was after tell(g), the budget after g's own
   post-evaluation, and a wall time from g's start to g+1's (the periods add up to the run's
   time; a generation's own span overlaps the next one's).
@@ -34,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from es_optimizer.run.evolution import Champion, Evolution, GenerationPlan, GenerationResults
-from es_optimizer.run.post_eval import EpisodeResults
+from es_optimizer.run.post_eval import EpisodeResults, post_eval_sampled
 from es_optimizer.run.records import StatsRow
 
 
@@ -50,6 +54,7 @@ class Concluded:
     best_fitness_ever: float  # the algorithm after tell(g)
     sigma_mean: float
     started: float  # when the generation was published (monotonic seconds)
+    feeds_statistics: bool = False  # its post-evaluation samples observations
 
     @property
     def generation(self) -> int:
@@ -87,7 +92,7 @@ class Pipeline:
             return False
         if not self.in_flight:
             return not ev.done
-        if len(self.in_flight) >= self.depth:
+        if len(self.in_flight) >= self.depth or any(c.feeds_statistics for c in self.in_flight):
             return None
         most = ev.budget_of(np.full(config.post_eval_episodes, config.max_steps))
         if ev.centre_after_update:  # a generation in flight may still evaluate its centre
@@ -106,7 +111,8 @@ class Pipeline:
             state=copy.deepcopy(ev.state_dict()), training_steps=ev.steps_used - before,
             best_fitness_ever=float(ev.algorithm.best_fitness),
             sigma_mean=float(ev.algorithm.sigma_mean),
-            started=self._starts.get(plan.generation, float("nan")))
+            started=self._starts.get(plan.generation, float("nan")),
+            feeds_statistics=bool(np.any(post_eval_sampled(ev.config, plan.generation))))
         self.in_flight.append(concluded)
         return concluded
 
@@ -135,6 +141,8 @@ class Pipeline:
         steps = ev.steps_used - sum(later.training_steps for later in self.in_flight)
         state = {**done.state, "steps_used": steps,
                  "best": None if ev.best is None else ev.best.state_dict()}
+        if done.feeds_statistics:  # nothing was concluded after it (may_plan_next waited)
+            state["stats"] = ev.stats.state_dict()
         end = self._starts.get(done.generation + 1, now)  # g's period: to g+1's start
         self._starts.pop(done.generation, None)
         row = ev.stats_row(done.plan, done.results, done.champion, post,

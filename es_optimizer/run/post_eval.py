@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,16 +21,28 @@ from es_optimizer.run.records import BestPolicy, FinalTest
 from es_tasks.base import BatchResult, EvalConditions, Normaliser, Task
 
 
+def post_eval_sampled(config: RunConfig, generation: int) -> np.ndarray | None:
+    """[post_eval_episodes] which of generation ``generation``'s post-evaluation episodes feed
+    the observation statistics (None: the run's post-evaluations feed none). The authors'
+    code samples them as it samples every rollout (``post_eval_feeds_normaliser``)."""
+    if not (config.post_eval_feeds_normaliser and config.normalise
+            and config.obs_sample_probability > 0.0 and config.post_eval_episodes > 0):
+        return None
+    draws = seeds.post_eval_sample_draws(config.seed, generation, config.post_eval_episodes)
+    return draws < config.obs_sample_probability
+
+
 def post_eval_conditions(config: RunConfig, generation: int,
                          normaliser: Normaliser | None) -> EvalConditions:
     """Conditions of generation ``generation``'s post-evaluation: held-out seeds (the same
     every generation under the authors' protocol), one noise key, the run's episode length
-    and action noise, no observation sampling."""
+    and action noise, and the episodes that feed the statistics (:func:`post_eval_sampled`)."""
     g = seeds.FIXED if config.fixed_post_eval_seeds else generation
     return EvalConditions(
         episode_seeds=seeds.post_eval_seeds(config.seed, g, config.post_eval_episodes),
         noise_keys=np.array([seeds.post_eval_noise_key(config.seed, g)], np.int64),
-        max_steps=config.max_steps, action_noise=config.action_noise, normaliser=normaliser)
+        max_steps=config.max_steps, action_noise=config.action_noise, normaliser=normaliser,
+        episodes_sampled=post_eval_sampled(config, generation))
 
 
 def final_test_conditions(config: RunConfig, normaliser: Normaliser | None,
@@ -44,28 +56,75 @@ def final_test_conditions(config: RunConfig, normaliser: Normaliser | None,
         max_steps=config.max_steps, action_noise=config.action_noise, normaliser=normaliser)
 
 
+def _no_rows() -> np.ndarray:
+    return np.zeros((0, 0))
+
+
 @dataclass(frozen=True)
 class EpisodeResults:
-    """One genome's results on some episodes (a post-evaluation, or a part of one)."""
+    """One genome's results on some episodes (a post-evaluation, or a part of one).
+
+    ``obs_sum``/``obs_sumsq``/``obs_count`` hold one row per episode that was chosen to feed
+    the statistics (``EvalConditions.episodes_sampled``), in episode order: the statistics
+    take them row by row, so a post-evaluation split over evaluators adds exactly what one
+    evaluated in one piece adds."""
 
     returns: np.ndarray  # [e]
     steps: np.ndarray  # [e]
     behaviour: np.ndarray  # [e, b]
     seconds: float = 0.0  # evaluator-side time
+    obs_sum: np.ndarray = field(default_factory=_no_rows)  # [s, obs_dim]
+    obs_sumsq: np.ndarray = field(default_factory=_no_rows)  # [s, obs_dim]
+    obs_count: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
 
     @classmethod
     def of_batch(cls, result: BatchResult, seconds: float = 0.0) -> EpisodeResults:
-        """The first (only) candidate of a task's batch result."""
+        """The first (only) candidate of a task's batch result, with the observation sums of
+        the episodes it sampled."""
+        per_episode = result.episode_observations
+        if per_episode is None:
+            rows = (_no_rows(), _no_rows(), np.zeros(0))
+        else:
+            sampled, obs_sum, obs_sumsq, count = (np.asarray(a)[0] for a in per_episode)
+            rows = (obs_sum[sampled], obs_sumsq[sampled], count[sampled])
         return cls(result.episode_returns[0].astype(np.float64),
                    result.episode_steps[0].astype(np.int64),
-                   result.behaviour[0].astype(np.float64), seconds)
+                   result.behaviour[0].astype(np.float64), seconds, *rows)
 
     @classmethod
     def concatenate(cls, parts: list[EpisodeResults]) -> EpisodeResults:
+        observed = [p for p in parts if p.obs_count.size]
+        rows = ((np.concatenate([p.obs_sum for p in observed]),
+                 np.concatenate([p.obs_sumsq for p in observed]),
+                 np.concatenate([p.obs_count for p in observed]))
+                if observed else (_no_rows(), _no_rows(), np.zeros(0)))
         return cls(np.concatenate([p.returns for p in parts]),
                    np.concatenate([p.steps for p in parts]),
                    np.concatenate([p.behaviour for p in parts]),
-                   float(sum(p.seconds for p in parts)))
+                   float(sum(p.seconds for p in parts)), *rows)
+
+    def check_observations(self, sampled: np.ndarray | None, obs_dim: int) -> None:
+        """Raise ValueError unless the observation rows are what episodes ``sampled`` (None:
+        none) of these lengths can have produced: one finite row of ``obs_dim`` per sampled
+        episode, squares non-negative, at most one observation per step and one more."""
+        chosen = np.zeros(len(self.returns), dtype=bool) if sampled is None else sampled
+        rows = int(np.count_nonzero(chosen))
+        if self.obs_count.size != rows:
+            raise ValueError(f"{self.obs_count.size} observation rows for {rows} sampled "
+                             f"episodes")
+        if rows == 0:
+            return
+        if self.obs_sum.shape != (rows, obs_dim) or self.obs_sumsq.shape != (rows, obs_dim):
+            raise ValueError(f"observation sums of shape {self.obs_sum.shape} and "
+                             f"{self.obs_sumsq.shape}, expected ({rows}, {obs_dim})")
+        values = (self.obs_sum, self.obs_sumsq, self.obs_count)
+        if not all(np.isfinite(v).all() for v in values):
+            raise ValueError("non-finite observation sums")
+        most = self.steps[chosen] + 1
+        if (self.obs_sumsq < 0).any() or (self.obs_count < 0).any() or (
+                self.obs_count > most).any():
+            raise ValueError(f"observation counts {self.obs_count.tolist()} for sampled "
+                             f"episodes of {self.steps[chosen].tolist()} steps")
 
     @property
     def fitness(self) -> float:
@@ -94,7 +153,15 @@ class PostEvalSchedule:
         self.running: dict[int, tuple[str, float]] = {}  # chunk -> (evaluator, deadline)
 
     def chunk_conditions(self, chunk: int) -> EvalConditions:
-        return dataclasses.replace(self.conditions, episode_seeds=self.chunks[chunk])
+        sampled = self.conditions.episodes_sampled
+        if sampled is not None:
+            sampled = np.asarray(sampled)[self._span(chunk)]
+        return dataclasses.replace(self.conditions, episode_seeds=self.chunks[chunk],
+                                   episodes_sampled=sampled)
+
+    def _span(self, chunk: int) -> slice:
+        start = sum(len(c) for c in self.chunks[:chunk])
+        return slice(start, start + len(self.chunks[chunk]))
 
     @property
     def busy(self) -> set[str]:
@@ -111,12 +178,17 @@ class PostEvalSchedule:
         return pairs
 
     def finished(self, chunk: int, result: EpisodeResults) -> None:
+        """File ``chunk``'s result; ValueError (and the chunk stays to be sent again) where it
+        has the wrong number of episodes or observation rows the chunk cannot have made."""
         if self.running.pop(chunk, None) is None and chunk in self.done:
             return
         expected = len(self.chunks[chunk])
         if len(result.returns) != expected:
             raise ValueError(f"post-evaluation chunk {chunk} returned {len(result.returns)} "
                              f"episodes, expected {expected}")
+        normaliser = self.conditions.normaliser
+        result.check_observations(self.chunk_conditions(chunk).episodes_sampled,
+                                  0 if normaliser is None else len(normaliser.mean))
         self.done[chunk] = result
 
     def retry(self, chunk: int) -> None:

@@ -32,6 +32,8 @@ post-evaluation episodes      task's (EME nttrials: MuJoCo 0,  3
                               Humanoid 10, double pole 500;
                               ER: 3; foraging 20)
 post-evaluation episodes are  the same every generation        new every generation
+post-evaluation episodes      yes, as every rollout (EME/ER    no (evaluation episodes are
+feed the normaliser           policy.py)                       not training data)
 ============================  ===============================  ==============================
 """
 
@@ -64,6 +66,7 @@ class ProtocolDefaults:
     post_eval_episodes: int
     fixed_post_eval_seeds: bool
     centre_after_update: bool = False
+    post_eval_feeds_normaliser: bool = False
 
 
 def defaults(protocol: str, algorithm: str, settings: dict[str, Any]) -> ProtocolDefaults:
@@ -86,4 +89,5 @@ def defaults(protocol: str, algorithm: str, settings: dict[str, Any]) -> Protoco
         post_eval_episodes=int(settings.get("post_eval_episodes", STANDARD_POST_EVAL_EPISODES)),
         fixed_post_eval_seeds=True,
         centre_after_update=bool(settings.get("centre_after_update", False)),
+        post_eval_feeds_normaliser=True,
     )

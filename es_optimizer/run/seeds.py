@@ -55,6 +55,14 @@ def post_eval_noise_key(run_seed: int, generation: int) -> int:
     return int(_draw([run_seed + POST_EVAL_OFFSET, generation, 7], 1)[0])
 
 
+def post_eval_sample_draws(run_seed: int, generation: int, episodes: int) -> np.ndarray:
+    """[episodes] uniforms in [0, 1) that choose which of a generation's post-evaluation
+    episodes feed the observation statistics (those below the sampling probability). New every
+    generation even where the episodes are not: the authors draw this choice from numpy's
+    global stream, which their per-generation re-seeding of the environment leaves alone."""
+    return np.random.default_rng([run_seed + POST_EVAL_OFFSET, generation, 13]).random(episodes)
+
+
 def final_test_seeds(run_seed: int, episodes: int) -> np.ndarray:
     """[episodes] seeds of the final test of the run's best policy."""
     return _draw([run_seed + FINAL_TEST_OFFSET], episodes)

@@ -161,6 +161,7 @@ class LongDoublePole(Task):
         sampled, streams = stats_episodes(
             c.noise_keys, episode_seeds, c.obs_sample_probability, keep_streams=action_noise > 0
         )
+        sampled = inputs.sampled(sampled)
         noise = noise_draws(streams, max_steps) if action_noise > 0 else np.zeros((1, 1, 1))
         use_norm, mean, std, clip = normaliser_arrays(c.normaliser, self.obs_dim)
         shape = (k, e, max_steps) if trace else (1, 1, 1)
@@ -190,7 +191,7 @@ class LongDoublePole(Task):
             axis=-1,
         )
         result = BatchResult.observed(balanced / float(max_steps), steps, self.behaviour_names,
-                                      behaviour, sums.totals())
+                                      behaviour, sums)
         return result, trace_states, trace_actions
 
 

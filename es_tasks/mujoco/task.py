@@ -63,6 +63,7 @@ class MujocoTask(Task):
         sampled, noise = batch_streams(
             c.noise_keys, seeds, c.obs_sample_probability, c.action_noise, self.act_dim
         )
+        sampled = inputs.sampled(sampled)
         sums = ObsSums(sampled, d)
         policies = RunningPolicies(
             lambda g: self._policy(policy_spec, g), genomes, e,
@@ -95,7 +96,7 @@ class MujocoTask(Task):
 
         return BatchResult.observed(returns.reshape(k, e), steps.reshape(k, e),
                                     self.behaviour_names,
-                                    self.episodes.displacement().reshape(k, e, -1), sums.totals())
+                                    self.episodes.displacement().reshape(k, e, -1), sums)
 
 
 def make_swimmer(**options: Any) -> MujocoTask:

@@ -107,6 +107,7 @@ class PybulletTask(Task):
         sampled, noise = batch_streams(
             c.noise_keys, seeds, c.obs_sample_probability, c.action_noise, self.act_dim
         )
+        sampled = inputs.sampled(sampled)
         returns = np.zeros((k, e))
         steps = np.zeros((k, e), dtype=np.int64)
         distance = np.zeros((k, e, 1))
@@ -126,7 +127,7 @@ class PybulletTask(Task):
                 obs_sum[i, j], obs_sumsq[i, j], obs_count[i, j] = episode[3:]
         sums = ObsSums(sampled, d)
         sums.add_episode_sums(obs_sum, obs_sumsq, obs_count)
-        return BatchResult.observed(returns, steps, self.behaviour_names, distance, sums.totals(),
+        return BatchResult.observed(returns, steps, self.behaviour_names, distance, sums,
                                     {"reward": self.reward})
 
     def _episode(

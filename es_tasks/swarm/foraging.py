@@ -223,6 +223,7 @@ class Foraging(Task):
         sampled, streams = stats_episodes(
             c.noise_keys, episode_seeds, c.obs_sample_probability, keep_streams=action_noise > 0
         )
+        sampled = inputs.sampled(sampled)
         noise = (noise_draws(streams, t_max, n) if action_noise > 0
                  else np.zeros((1, 1, 1, 1, 1)))
         use_norm, mean, std, clip = normaliser_arrays(c.normaliser, self.obs_dim)
@@ -257,7 +258,7 @@ class Foraging(Task):
         )
         result = BatchResult.observed(
             counters[..., world.DELIVERED].astype(np.float64), steps_run, self.behaviour_names,
-            behaviour, sums.totals(), {"robot_steps": int(n * steps_run.sum())})
+            behaviour, sums, {"robot_steps": int(n * steps_run.sum())})
         return result, records
 
 

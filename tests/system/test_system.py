@@ -523,10 +523,12 @@ def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
     {"max_generations": 3},  # the double pole: its centre evaluated after the update
 ], ids=["mujoco", "double_pole"])
 def test_nodes_reproduce_the_in_process_run(tmp_path, extra):
-    """Action noise, the normaliser, seeded candidates and each candidate's own episodes (the
-    authors' protocol on MuJoCo), and the centre evaluated after the update before the
-    champion's post-evaluation (theirs on the double pole), cross the wire without losing a
-    bit: two evaluators give exactly the numbers of the same run done in one process."""
+    """Action noise, the normaliser fed by the post-evaluations too, seeded candidates and each
+    candidate's own episodes (the authors' protocol on MuJoCo; here every post-evaluation
+    episode is sampled, split over the two evaluators), and the centre evaluated after the
+    update before the champion's post-evaluation (theirs on the double pole), cross the wire
+    without losing a bit: two evaluators give exactly the numbers of the same run done in one
+    process."""
     import es_tasks
     from es_optimizer.run.config import PARAMETERS, resolve
     from es_optimizer.run.local import evolve_locally
@@ -538,6 +540,7 @@ def test_nodes_reproduce_the_in_process_run(tmp_path, extra):
     config = resolve(values, task)
     assert run.parameters["protocol"] == "paper"
     assert config.centre_after_update == (extra.get("task") is None)
+    assert config.post_eval_feeds_normaliser
     local = evolve_locally(config, task, 3)
     assert run.generations == [0, 1, 2]
     for g in local:

@@ -140,7 +140,8 @@ def test_the_default_episode_is_the_post_evaluation_episode(tmp_path: Path, fami
     try:
         batch = task.evaluate(saved["genome"][None], saved["policy"],
                               dataclasses.replace(conditions,
-                                                  episode_seeds=conditions.episode_seeds[:1]))
+                                                  episode_seeds=conditions.episode_seeds[:1],
+                                                  episodes_sampled=None))
     finally:
         if hasattr(task, "close"):
             task.close()
