@@ -10,14 +10,18 @@ An ``EvaluatorNode`` names itself ``<family>_evaluator_<host>_<pid>`` by default
 every node of a process, which would make them one evaluator to the optimizer; this runner
 numbers them.
 
+With ``--participants`` every node gets an rclpy Context of its own, hence a DDS participant
+of its own, as evaluators in processes of their own have: what the discovery test needs
+(several dozen participants on one machine, tests/system/test_discovery.py).
+
 Each node notes when it asked for work and whether it got a lease; on SIGINT or SIGTERM the
 process stops its nodes and writes those events to ``--events`` (``.npz``: ``time`` in
-``time.time()`` seconds and ``leased``, 1 for a lease — one RequestWork and one SubmitResults
-call — and 0 for a request answered without one), so that the benchmark can count the calls
-the optimizer served in any time window.
+``time.time()`` seconds, ``leased``, 1 for a lease — one RequestWork and one SubmitResults
+call — and 0 for a request answered without one, and ``node``, the index of the node that
+asked), so that the benchmark can count the calls the optimizer served in any time window.
 
     .venv/bin/python benchmarks/load_pool.py --nodes 16 --events /tmp/pool0.npz \
-        [--ros-args -p wait_s:=0.1 ...]   # the evaluators' parameters, for every node
+        [--participants] [--ros-args -p wait_s:=0.1 ...]   # the evaluators' parameters
 """
 
 from __future__ import annotations
@@ -39,25 +43,29 @@ single_threaded_numerics()
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from es_evaluators import evaluator_node  # noqa: E402
+from es_evaluators.evaluator_node import EvaluatorNode  # noqa: E402
 from es_optimizer.ros import dds, services  # noqa: E402
 
 FAMILY = "load"
 
 
-def numbered_nodes(count: int) -> list[evaluator_node.EvaluatorNode]:
-    """``count`` evaluator nodes named ``…_<pid>_<i>``, without the endpoints a load generator
-    does not need: rclpy's six parameter services and the /rosout publisher per node are a
-    dozen endpoints that every participant of the domain must discover (at 128 nodes, more
-    than 1,500), which a real evaluator, one per process and core, can afford."""
-    return [evaluator_node.EvaluatorNode(
+def numbered_nodes(count: int, contexts: list[Context | None]) -> list[EvaluatorNode]:
+    """``count`` evaluator nodes named ``…_<pid>_<i>``, node i in ``contexts[i]`` (None: the
+    default one), without the endpoints a load generator does not need: rclpy's six parameter
+    services and the /rosout publisher per node are a dozen endpoints that every participant
+    of the domain must discover (at 128 nodes, more than 1,500), which a real evaluator, one
+    per process and core, can afford."""
+    return [EvaluatorNode(
         [FAMILY], f"{evaluator_node.default_node_name(FAMILY)}_{index}",
-        start_parameter_services=False, enable_rosout=False) for index in range(count)]
+        start_parameter_services=False, enable_rosout=False, context=context)
+        for index, context in zip(range(count), contexts, strict=True)]
 
 
-def serve(node: evaluator_node.EvaluatorNode, stop: threading.Event,
+def serve(node: EvaluatorNode, stop: threading.Event,
           events: list[tuple[float, int]]) -> None:
     """The evaluator's own loop (``evaluator_node.run``), noting every request for work."""
     while not stop.is_set():
@@ -80,6 +88,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--nodes", type=int, required=True, help="evaluator nodes to start")
     parser.add_argument("--events", type=Path, required=True, help=".npz file for the events")
+    parser.add_argument("--participants", action="store_true",
+                        help="a DDS participant (rclpy Context) per node instead of one in all")
     args, ros_args = parser.parse_known_args()  # e.g. --ros-args -p wait_s:=1.0
     if args.nodes < 1:
         print(f"load_pool: --nodes must be >= 1, got {args.nodes}", file=sys.stderr)
@@ -87,8 +97,13 @@ def main() -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    dds.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    nodes = numbered_nodes(args.nodes)
+    contexts: list[Context | None] = [None] * args.nodes
+    if args.participants:
+        contexts = [Context() for _ in range(args.nodes)]
+    for context in dict.fromkeys(contexts):  # each context once, the default one as None
+        dds.init(args=[sys.argv[0], *ros_args], context=context,
+                 signal_handler_options=SignalHandlerOptions.NO)
+    nodes = numbered_nodes(args.nodes, contexts)
     events: list[list[tuple[float, int]]] = [[] for _ in nodes]
     threads = [threading.Thread(target=serve, args=(node, stop, mine), daemon=True)
                for node, mine in zip(nodes, events, strict=True)]
@@ -99,13 +114,15 @@ def main() -> int:
         pass
     for thread in threads:
         thread.join(timeout=5.0)
-    every = sorted(e for mine in events for e in mine)
-    np.savez(args.events, time=np.array([t for t, _ in every], dtype=np.float64),
-             leased=np.array([k for _, k in every], dtype=np.int8))
+    every = sorted((t, k, i) for i, mine in enumerate(events) for t, k in mine)
+    np.savez(args.events, time=np.array([t for t, _, _ in every], dtype=np.float64),
+             leased=np.array([k for _, k, _ in every], dtype=np.int8),
+             node=np.array([i for _, _, i in every], dtype=np.int32))
     for node in nodes:
         node.stop()
         node.destroy_node()
-    rclpy.try_shutdown()
+    for context in dict.fromkeys(contexts):
+        rclpy.try_shutdown(context=context)
     return 0
 
 

@@ -258,17 +258,38 @@ def _optimizer_ended(rc: int, recorder: subprocess.Popen | None, logs: Path, hin
     return rc if rc > 0 else 128 - rc
 
 
-def learning_curve(run_dir: Path) -> Path | None:
-    """Draw runs/<id>/learning_curve.png from the bag, the run's record."""
+def learning_curve(run_dir: Path, started: int = 0) -> Path | None:
+    """Draw runs/<id>/learning_curve.png from the bag, the run's record, and say if fewer
+    than the ``started`` evaluators of this machine ever took part (:func:`unreached`)."""
     from es_optimizer.bag.curve import learning_curve_png
     from es_optimizer.bag.reader import read_run
 
     bag = run_dir / "bag"
     if not bag.exists():
         return None
+    run = read_run(bag)
+    warning = unreached(started, [row.evaluators_alive for row in run.rows])
+    if warning:
+        print(warning, flush=True)
     target = run_dir / "learning_curve.png"
-    learning_curve_png(read_run(bag), target)
+    learning_curve_png(run, target)
     return target
+
+
+def unreached(started: int, alive: list[int]) -> str:
+    """The warning for a run whose optimizer heard from fewer evaluators than es-evolve
+    started (``alive``: the evaluators alive at each generation's end), or ''. An evaluator
+    DDS discovery never put in touch with the optimizer is silent: nothing else shows it."""
+    most = max(alive, default=0)
+    if most >= started:
+        return ""
+    from es_optimizer.ros.dds import LOCALHOST_PARTICIPANTS
+
+    return (f"es-evolve: the optimizer heard from at most {most} of the {started} evaluators "
+            f"started here: the others never reached it. Fast DDS on localhost finds "
+            f"{LOCALHOST_PARTICIPANTS} participants (processes) on one machine, all domains "
+            f"together (docs/scaling.md, 'Fast DDS on localhost'); start fewer, or run with "
+            f"--network")
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -380,7 +401,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"es-evolve: the optimizer refused to start (its message above); nothing was "
               f"run and {run_dir} was removed", flush=True)
     if rc == 0 and not args.no_recorder:
-        png = learning_curve(run_dir)
+        png = learning_curve(run_dir, started=args.evaluators)
         if png is not None:
             print(f"es-evolve: learning curve {png}")
     if rc == 0 and args.replay is not None and (run_dir / "best_policy.yaml").is_file():

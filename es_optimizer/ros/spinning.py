@@ -50,6 +50,9 @@ POLL_S = 0.1
 #: Longest a node's teardown (destroy_node, rclpy shutdown) may take before the process ends
 #: anyway: a normal one takes well under a second; es-evolve gives its children 15 s to stop.
 TEARDOWN_S = 5.0
+#: More per endpoint the node holds: each one destroyed is announced to every participant, and
+#: an optimizer serving 48 evaluators (three endpoints each) took over 5 s under load.
+TEARDOWN_PER_ENDPOINT_S = 0.05
 
 #: The values of ``ES_EXECUTOR``, the first the default.
 EXECUTORS = ("single", "events")
@@ -114,8 +117,15 @@ def spin_until(node: Node, seconds: float, done: Callable[[], bool] = lambda: Fa
     return True
 
 
-def tear_down(node: Node | None, seconds: float = TEARDOWN_S) -> None:
-    """Destroy ``node`` (if any) and shut rclpy down; if that takes over ``seconds``, print
+def endpoints(node: Node) -> int:
+    """The publishers, subscriptions, services and clients ``node`` holds."""
+    return sum(len(list(kind)) for kind in (node.publishers, node.subscriptions,
+                                            node.services, node.clients))
+
+
+def tear_down(node: Node | None, seconds: float | None = None) -> None:
+    """Destroy ``node`` (if any) and shut rclpy down; if that takes over ``seconds`` (default
+    :data:`TEARDOWN_S` and :data:`TEARDOWN_PER_ENDPOINT_S` for each of its endpoints), print
     every thread's stack on stderr and end the process with exit code 1.
 
     Fast DDS 2.14 can hang for ever while it destroys a participant: seen once in 25
@@ -124,6 +134,8 @@ def tear_down(node: Node | None, seconds: float = TEARDOWN_S) -> None:
     watchdog is a C thread that needs no GIL. Whatever a node must save is saved before this
     is called (the bag closed, the run directory's writes flushed).
     """
+    if seconds is None:
+        seconds = TEARDOWN_S + TEARDOWN_PER_ENDPOINT_S * (0 if node is None else endpoints(node))
     faulthandler.dump_traceback_later(seconds, exit=True)
     try:
         if node is not None:

@@ -30,6 +30,8 @@ def test_the_profile_is_chosen_only_where_the_user_named_none():
 
 
 def test_fast_dds_reads_the_profile_without_an_error(ros_env, tmp_path):
+    """``ros_env`` keeps discovery on localhost: this reads the localhost profile."""
+    assert dds.discovery_is_local(ros_env)
     rc, out = finish(python_process(["-c", START_A_NODE], ros_env), timeout=60)
     assert rc == 0 and "started" in out, out
     assert "XMLPARSER" not in out and "Error" not in out, out
@@ -41,11 +43,13 @@ def test_fast_dds_reads_the_profile_without_an_error(ros_env, tmp_path):
     assert "XMLPARSER" in out and "heartbeatPerod" in out, out
 
 
-def test_the_profile_sets_a_heartbeat_period_of_a_tenth_of_a_second():
-    text = dds.PROFILE.read_text()
-    period = re.search(r"<heartbeatPeriod>\s*<sec>(\d+)</sec>\s*<nanosec>(\d+)</nanosec>", text)
-    assert period is not None and (int(period[1]), int(period[2])) == (0, 100_000_000)
-    assert 'is_default_profile="true"' in text
+def test_both_profiles_set_a_heartbeat_period_of_a_tenth_of_a_second():
+    for profile in (dds.PROFILE, dds.LOCALHOST_PROFILE):
+        text = profile.read_text()
+        period = re.search(r"<heartbeatPeriod>\s*<sec>(\d+)</sec>\s*<nanosec>(\d+)</nanosec>",
+                           text)
+        assert period is not None and (int(period[1]), int(period[2])) == (0, 100_000_000)
+        assert 'is_default_profile="true"' in text
 
 
 def test_every_es_process_starts_ros_through_the_profile():
