@@ -41,11 +41,13 @@ class LocalGeneration:
         return self.row.generation_wall_s
 
 
-def evolve_locally(config: RunConfig, task: Task, generations: int) -> list[LocalGeneration]:
-    """Run ``generations`` generations of ``config`` on ``task`` here and now."""
+def evolve_locally(config: RunConfig, task: Task,
+                   generations: int | None = None) -> list[LocalGeneration]:
+    """Run ``generations`` generations of ``config`` on ``task`` here and now (None: until the
+    run is over, its budget or generation limit reached, as the node's run)."""
     evolution = Evolution(config, task)
     out = []
-    for _ in range(generations):
+    while not (evolution.done if generations is None else len(out) >= generations):
         t0 = time.perf_counter()
         plan = evolution.plan()
         results = evolution.new_results(plan)

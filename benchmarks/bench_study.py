@@ -1,0 +1,170 @@
+"""A study's throughput where episodes are cheap: N double-pole runs through es-experiment
+against the same runs one after another in one process on one core.
+
+The paper's heaviest cells are its cheapest episodes (the long double pole: 1e10 steps a run,
+50 runs per algorithm). A study runs several runs on one pool of evaluators; this measures
+what that costs against the middleware-free loop (``es_optimizer.run.local``, the code the
+nodes run, pinned to one core), side by side in one invocation:
+
+- (a) every run of the study in this process, one after another, on one core;
+- (b) the same study through ``es-experiment --parallel P --evaluators E`` (real optimizer,
+  evaluator and recorder processes, real DDS on localhost, real bags), while a sampler reads
+  the CPU time of its optimizer and recorder processes from /proc.
+
+It prints (a)'s and (b)'s env-steps/s and their ratio (issue target: ≥ 1.6 on two cores), the
+optimizer's and the recorder's CPU per generation, and whether every run gave the same
+fitness in both (it must). No assertion on time: the machine is shared and noisy.
+
+    .venv/bin/python benchmarks/bench_study.py [--runs 4] [--steps 20000000] [--parallel 2]
+        [--evaluators 2] [--algorithm openai_es]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from es_optimizer.bag.reader import read_run  # noqa: E402
+from es_optimizer.evolve_cli import read_params  # noqa: E402
+from es_optimizer.run.config import PARAMETERS, resolve  # noqa: E402
+from es_optimizer.run.local import evolve_locally  # noqa: E402
+from es_optimizer.study.spec import run_id  # noqa: E402
+from es_tasks import task_for  # noqa: E402
+
+PARAMS = REPO / "params/double_pole.yaml"
+PROBLEM = "double_pole"
+#: What the per-process CPU sampler looks for in a process's command line.
+ROLES = {"optimizer": "es_optimizer.optimizer_node", "recorder": "es_optimizer.recorder_node"}
+HZ = os.sysconf("SC_CLK_TCK")
+
+
+def run_overrides(steps: int) -> dict:
+    """Every run's overrides: a reduced budget and no final test (neither side pays one)."""
+    return {"total_steps": steps, "final_test_episodes": 0}
+
+
+def in_process(algorithm: str, seeds: list[int], steps: int) -> tuple[float, int, dict]:
+    """CPU seconds, env-steps and per-run fitness rows of the runs done here on one core."""
+    cores = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cores)})
+    try:
+        total_s, total_steps, fitness = 0.0, 0, {}
+        for seed in seeds:
+            values = {spec.name: spec.default for spec in PARAMETERS}
+            values.update(read_params(PARAMS))
+            values.update(run_overrides(steps), algorithm=algorithm, seed=seed)
+            task = task_for(values["task"], yaml.safe_load(values["task_options"]) or {})
+            t0 = time.process_time()
+            run = evolve_locally(resolve(values, task), task)
+            total_s += time.process_time() - t0
+            total_steps += run[-1].row.steps_used
+            fitness[run_id(PROBLEM, algorithm, "base", seed)] = [
+                (float(g.fitness.max()), float(g.fitness.mean())) for g in run]
+        return total_s, total_steps, fitness
+    finally:
+        os.sched_setaffinity(0, cores)
+
+
+class CpuSampler(threading.Thread):
+    """The largest CPU time seen per process of each role (optimizer, recorder) in the
+    session ``session`` (the study's: other studies on the machine do not count)."""
+
+    def __init__(self, session: int) -> None:
+        super().__init__(daemon=True)
+        self.session = session
+        self.seen: dict[tuple[str, int], float] = {}
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.wait(0.2):
+            for entry in Path("/proc").iterdir():
+                if entry.name.isdigit():
+                    self._sample(entry)
+
+    def _sample(self, entry: Path) -> None:
+        try:
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            role = next((r for r, module in ROLES.items() if module in command), None)
+            if role is None:
+                return
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, StopIteration):
+            return
+        if int(fields[3]) != self.session:  # field 6 of /proc/<pid>/stat: the session id
+            return
+        cpu = (int(fields[11]) + int(fields[12])) / HZ  # utime + stime
+        key = (role, int(entry.name))
+        self.seen[key] = max(self.seen.get(key, 0.0), cpu)
+
+    def total(self, role: str) -> float:
+        return sum(cpu for (r, _), cpu in self.seen.items() if r == role)
+
+
+def study(algorithm: str, seeds: list[int], steps: int, parallel: int,
+          evaluators: int) -> tuple[float, int, int, dict, CpuSampler]:
+    """Wall seconds, env-steps, generations and fitness rows of the same runs as a study."""
+    root = Path(tempfile.mkdtemp(prefix="bench_study_"))
+    spec = {"name": "bench", "problems": {PROBLEM: {"params": str(PARAMS),
+                                                    "overrides": run_overrides(steps)}},
+            "algorithms": [algorithm], "seeds": len(seeds)}
+    (root / "bench.yaml").write_text(yaml.safe_dump(spec))
+    t0 = time.perf_counter()
+    experiment = subprocess.Popen(
+        [str(REPO / ".venv/bin/es-experiment"), str(root / "bench.yaml"), "--studies-dir",
+         str(root), "--parallel", str(parallel), "--evaluators", str(evaluators)], cwd=REPO,
+        stdout=subprocess.DEVNULL, start_new_session=True)
+    sampler = CpuSampler(experiment.pid)
+    sampler.start()
+    if experiment.wait() != 0:
+        raise SystemExit(f"bench_study: es-experiment failed ({experiment.returncode}); "
+                         f"see {root}/bench/logs")
+    wall = time.perf_counter() - t0
+    sampler.stop.set()
+    sampler.join()
+    total_steps, generations, fitness = 0, 0, {}
+    for seed in seeds:
+        name = run_id(PROBLEM, algorithm, "base", seed)
+        rows = read_run(root / "bench/runs" / name / "bag", arrays=False).rows
+        total_steps += rows[-1].steps_used
+        generations += len(rows)
+        fitness[name] = [(r.fitness_best, r.fitness_mean) for r in rows]
+    return wall, total_steps, generations, fitness, sampler
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=4)
+    parser.add_argument("--steps", type=int, default=20_000_000)
+    parser.add_argument("--parallel", type=int, default=2)
+    parser.add_argument("--evaluators", type=int, default=2)
+    parser.add_argument("--algorithm", default="openai_es")
+    args = parser.parse_args()
+    seeds = list(range(1, args.runs + 1))
+    base_s, base_steps, base_fitness = in_process(args.algorithm, seeds, args.steps)
+    wall, steps, generations, fitness, cpu = study(args.algorithm, seeds, args.steps,
+                                                   args.parallel, args.evaluators)
+    base_rate, rate = base_steps / base_s, steps / wall
+    print(f"{args.runs} double-pole runs ({args.algorithm}, paper protocol, {args.steps:.0e} "
+          f"steps each, no final test); identical fitness in both: {fitness == base_fitness}")
+    print(f"one process, one core : {base_s:8.1f} CPU s  ({base_rate:10.0f} env-steps/s)")
+    print(f"es-experiment --parallel {args.parallel} --evaluators {args.evaluators}: "
+          f"{wall:8.1f} s wall ({rate:10.0f} env-steps/s)")
+    print(f"ratio                 : {rate / base_rate:8.2f}  (target >= 1.6 on 2 cores)")
+    for role in ROLES:
+        print(f"{role} CPU per generation: {1000 * cpu.total(role) / generations:6.2f} ms "
+              f"({cpu.total(role):.1f} s over {generations} generations, start-up included)")
+
+
+if __name__ == "__main__":
+    main()
