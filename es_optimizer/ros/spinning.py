@@ -8,12 +8,15 @@ a thousand lease requests a second). Each node here gets one executor of its own
 Which executor is chosen by ``ES_EXECUTOR`` in the environment, read when a node's executor is
 made, so that one variable set for es-evolve reaches every process it starts:
 
-- ``single`` (the default): rclpy's SingleThreadedExecutor. It rebuilds its wait set in Python
-  on every wake, O(entities), which dominates an optimizer with a hundred evaluators or more
-  (an ~/evaluate client and two lane services each).
-- ``events``: rclpy's EventsExecutor (``rclpy.experimental``, C++, woken by the middleware's
-  callbacks, no wait set), several times cheaper there (docs/scaling.md, "Where the
-  optimizer's time goes"). It is marked experimental upstream, hence not the default.
+- ``events`` (the default): rclpy's EventsExecutor (``rclpy.experimental``, C++, woken by the
+  middleware's callbacks, no wait set). It is marked experimental upstream; here every system,
+  fault, es-evolve, study and ROS test passes with it in every node, and it spends a fraction
+  of the other's CPU: an optimizer serving 32 Humanoid evaluators 0.34 s a generation instead
+  of 1.06 s (docs/scaling.md), one serving two double-pole evaluators 3.2 s of CPU in its loop
+  over 80 generations instead of 8.3 s (profiled; docs/speed.md).
+- ``single``: rclpy's SingleThreadedExecutor, the fallback. It rebuilds its wait set in Python
+  on every wake, O(entities), which dominates an optimizer with many evaluators (an
+  ~/evaluate client and two lane services each) and a double-pole run's short generations.
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ TEARDOWN_S = 5.0
 TEARDOWN_PER_ENDPOINT_S = 0.05
 
 #: The values of ``ES_EXECUTOR``, the first the default.
-EXECUTORS = ("single", "events")
+EXECUTORS = ("events", "single")
 
 
 def executor_kind(environ: Mapping[str, str] = os.environ) -> str:

@@ -59,10 +59,10 @@ def test_a_system_error_of_its_own_is_no_stop():
 
 
 def test_es_executor_picks_the_executor_and_names_a_bad_value():
-    assert spinning.executor_kind({}) == "single"
-    assert spinning.executor_kind({"ES_EXECUTOR": "events"}) == "events"
+    assert spinning.executor_kind({}) == "events"
+    assert spinning.executor_kind({"ES_EXECUTOR": "single"}) == "single"
     with pytest.raises(ValueError, match=r"ES_EXECUTOR='Events' is not an executor: expected "
-                                         r"one of single, events"):
+                                         r"one of events, single"):
         spinning.executor_kind({"ES_EXECUTOR": "Events"})
 
 

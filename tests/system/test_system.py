@@ -485,11 +485,11 @@ def test_bad_params_stop_the_optimizer_clearly(tmp_path, ros_env):
     assert "cartpole/LongDoublePole" in system.log(b)
 
 
-def test_the_events_executor_gives_the_same_run(tmp_path, reference):
-    """ES_EXECUTOR=events (rclpy's EventsExecutor in every node) changes how the nodes wait,
-    not what they compute."""
-    env = {**isolated_ros_env(), "ES_EXECUTOR": "events"}
-    assert_same_run(read_run(run_short(tmp_path, env, "events", evaluators=2)), reference)
+def test_the_single_threaded_executor_gives_the_same_run(tmp_path, reference):
+    """ES_EXECUTOR=single (rclpy's SingleThreadedExecutor in every node, the fallback of the
+    default EventsExecutor) changes how the nodes wait, not what they compute."""
+    env = {**isolated_ros_env(), "ES_EXECUTOR": "single"}
+    assert_same_run(read_run(run_short(tmp_path, env, "single", evaluators=2)), reference)
 
 
 def test_an_unknown_executor_stops_every_node_clearly(tmp_path, ros_env):
@@ -501,7 +501,7 @@ def test_an_unknown_executor_stops_every_node_clearly(tmp_path, ros_env):
     finally:
         system.stop_all()
     for proc in (opt, evaluator):
-        assert "ES_EXECUTOR='multi' is not an executor: expected one of single, events" in \
+        assert "ES_EXECUTOR='multi' is not an executor: expected one of events, single" in \
             system.log(proc), system.log(proc)
 
 
