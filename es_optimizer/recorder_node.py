@@ -53,6 +53,8 @@ PARAMS = [
     ParamSpec("storage", "mcap", "rosbag2 storage of a new bag: mcap or sqlite3"),
     ParamSpec("run_id", "", "record only this run (empty: the first run an optimizer announces)"),
     ParamSpec("settle_s", 0.5, "longest wait after a generation's stats for its /es/best Policy"),
+    ParamSpec("piece_interval_s", 1.0, "finalise the bag's open piece at most this often (0: "
+              "after every generation); a generation is acknowledged once its piece is"),
     ParamSpec("compact_fanout", 32, "merge this many finished bag files into one (0: never)"),
 ]
 #: topic -> (message class, QoS its publisher offers)
@@ -108,6 +110,7 @@ class RecorderNode(BoundedNode):
             storage=values["storage"],
             run_id=values["run_id"],
             settle_s=values["settle_s"],
+            piece_interval_s=values["piece_interval_s"],
             qos={topic: (offered_qos(qos),) for topic, (_, qos) in TOPICS.items()},
             compact_fanout=values["compact_fanout"],
             log=self.get_logger(),

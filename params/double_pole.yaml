@@ -8,6 +8,9 @@
 # every difference). popsize is left to Table 4: 40 (500 for the humanoids) for OpenAI-ES, and
 # under protocol paper half of it for CMA-ES, xNES and sNES, as the authors' code ran them
 # (setEvoVars: batchSize = sampleSize); popsize:=40 gives the paper text's number.
+# pipeline_depth 3: generation g's 500-episode post-evaluation runs beside g+1's candidates,
+# with the same results (docs/speed.md); generations here are short, and waiting for it cost a
+# third of the run's time on two evaluators.
 # Shorten a run for a demo with overrides, e.g.:
 #   es-evolve params/double_pole.yaml total_steps:=50000000
 # Any other parameter (algorithm, popsize, seed, ...) is overridden the same way; see
@@ -26,3 +29,4 @@
     seed: 1
     post_eval_episodes: 500
     task_options: "{variant: eme}"
+    pipeline_depth: 3

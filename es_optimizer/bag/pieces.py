@@ -53,6 +53,10 @@ PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 FILE_RE = re.compile(r"^bag_(\d+)(?:_l(\d+))?\.(mcap|db3)$")
 SEQ_RE = re.compile(r"^bag_(\d+)")
 OPEN_DIR, COMPACT_DIR, TORN_DIR = ".open", ".compact", ".torn"
+#: libyaml's safe loader and dumper where PyYAML has them (the same documents, ~10x faster):
+#: every finished piece rewrites the bag's metadata, once a generation (docs/speed.md).
+SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+SafeDumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
 class Log(Protocol):
@@ -130,7 +134,7 @@ def _embedded_metadata(path: Path, storage: str) -> dict[str, Any] | None:
             with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
                 texts = [row[0] for row in db.execute(
                     "SELECT metadata FROM metadata ORDER BY metadata_version DESC")]
-        meta = yaml.safe_load(texts[0]) if texts and texts[0] else None
+        meta = yaml.load(texts[0], Loader=SafeLoader) if texts and texts[0] else None
         needed = ("starting_time", "duration", "message_count", "topics_with_message_count")
         return meta if isinstance(meta, dict) and all(key in meta for key in needed) else None
     except Exception:  # any failure to read it means the file is not a complete piece
@@ -177,7 +181,7 @@ def load_metadata(bag: Path) -> dict[str, Any] | None:
     path = bag / "metadata.yaml"
     if not path.exists():
         return None
-    return yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+    return yaml.load(path.read_text(), Loader=SafeLoader)["rosbag2_bagfile_information"]
 
 
 class PieceBag:
@@ -277,7 +281,7 @@ class PieceBag:
                 embedded = _embedded_metadata(piece / name, self.storage)
                 if embedded is not None:
                     (piece / "metadata.yaml").write_text(
-                        yaml.safe_dump({"rosbag2_bagfile_information": embedded}))
+                        yaml.dump({"rosbag2_bagfile_information": embedded}, Dumper=SafeDumper))
             if (piece / "metadata.yaml").exists():  # finalised, killed before it was listed
                 if (piece / name).exists():
                     os.replace(piece / name, self.path / name)
@@ -425,7 +429,7 @@ class PieceBag:
             "custom_data": self.custom_data or None,
             "ros_distro": "rosbags",
         }
-        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+        text = yaml.dump({"rosbag2_bagfile_information": info}, Dumper=SafeDumper, sort_keys=False)
         tmp = self.path / "metadata.yaml.tmp"
         with tmp.open("w", encoding="utf8") as out:
             out.write(text)

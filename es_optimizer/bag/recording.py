@@ -22,6 +22,13 @@
   or ``settle_s`` at most. Messages of generation g+1 received meanwhile join that piece. (A
   later Generation cannot end the wait: rclpy's executor serves ready subscriptions in their
   creation order, not in arrival order, so Generation g+1 may be taken before Policy g.)
+- A piece is finalised at most once every ``piece_interval_s`` (unless the run's result
+  arrives, which is written at once): a complete generation that comes sooner waits in the
+  open piece, with the ones after it, until the interval has passed (:meth:`Recording.poll`).
+  Finalising a piece (closing its storage file, rewriting the bag's metadata, fsyncs) cost the
+  recorder more CPU than the optimizer's whole cycle where generations are short (the double
+  pole: ten a second, docs/speed.md); a generation not yet acknowledged stays in the
+  optimizer's outbox and is re-sent after a crash, so nothing is lost by waiting.
 """
 
 from __future__ import annotations
@@ -55,6 +62,7 @@ class Recording:
         storage: str = "mcap",
         run_id: str = "",
         settle_s: float = 0.5,
+        piece_interval_s: float = 0.0,
         qos: Mapping[str, Sequence[Qos]] | None = None,
         compact_fanout: int = 32,
         log: Log | None = None,
@@ -64,6 +72,9 @@ class Recording:
         self.runs_dir = Path(runs_dir)
         self.storage = storage
         self.settle_ns = int(settle_s * 1e9)
+        self.piece_interval_ns = int(piece_interval_s * 1e9)
+        self._last_piece_ns: int | None = None  # when the last piece was finalised
+        self._due = False  # the open piece completes a generation and waits for the interval
         self.qos = {topic: tuple((qos or {}).get(topic, ())) for topic in MSGTYPES}
         self.fanout = compact_fanout
         self.log: Log = log or SilentLog()
@@ -134,9 +145,12 @@ class Recording:
         self._record(topic, data, t_ns, msg)
 
     def poll(self, t_ns: int) -> None:
-        """Finalise a piece whose settle time has passed (call this regularly)."""
+        """Finalise a piece whose settle time or piece interval has passed (call this
+        regularly)."""
         if self._pending is not None and t_ns >= self._deadline:
-            self._finish()
+            self._ready(t_ns)
+        elif self._due and not self._too_soon(t_ns):
+            self._finish(t_ns)
 
     def close(self) -> None:
         """Finalise the open piece: everything received so far becomes readable."""
@@ -200,23 +214,34 @@ class Recording:
             self.last_generation = int(msg.generation)
             self._centres.add(self.last_generation)
             if g in self._stats_in_piece and self._pending is None:
-                self._finish()  # a re-sent Generation completes its generation
+                self._ready(t_ns)  # a re-sent Generation completes its generation
         elif topic == BEST:
             self._best_in_piece.add(msg.generation)
             self._best_written.add(int(msg.generation))
             if self._pending == msg.generation:
-                self._finish()
+                self._ready(t_ns)
         elif topic == FINAL:  # the run's result: on disk at once
-            self._finish()
+            self._finish(t_ns)
         elif topic == STATS:
             self.generations_completed += 1
             self._stats_in_piece.append(int(msg.generation))
             expect_best = self._improves(msg.post_eval_best)
             self._last_post_best = msg.post_eval_best
             if self.settle_ns <= 0 or not expect_best or msg.generation in self._best_in_piece:
-                self._finish()
+                self._ready(t_ns)
             else:
                 self._pending, self._deadline = msg.generation, t_ns + self.settle_ns
+
+    def _too_soon(self, t_ns: int) -> bool:
+        last = self._last_piece_ns
+        return last is not None and t_ns - last < self.piece_interval_ns
+
+    def _ready(self, t_ns: int) -> None:
+        """The open piece may be finalised: now, or once the piece interval has passed."""
+        if self._too_soon(t_ns):
+            self._pending, self._due = None, True
+        else:
+            self._finish(t_ns)
 
     def _improves(self, post_eval_best: float) -> bool:
         """Whether the optimizer publishes a new best Policy with this generation's stats."""
@@ -225,9 +250,10 @@ class Recording:
         last = self._last_post_best
         return last is None or not math.isfinite(last) or post_eval_best != last
 
-    def _finish(self) -> None:
+    def _finish(self, t_ns: int) -> None:
         assert self.bag is not None
         self.bag.finish_piece()
+        self._last_piece_ns, self._due = t_ns, False
         # complete only with its Generation too: one missed (a lagging reader) keeps the
         # generation unconfirmed, so the optimizer re-sends it
         self._on_disk.update(g for g in self._stats_in_piece if g in self._centres)

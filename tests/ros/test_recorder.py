@@ -140,14 +140,12 @@ def test_sqlite3_storage_a_given_run_id_and_a_late_policy(tmp_path, ros_env):
     assert run.best_history == [(0, 0.0), (2, 2.0)]
     store = es_typestore()
     for name in meta["relative_file_paths"]:  # a Policy after its stats still joins its piece
+        found: dict[str, set[int]] = {STATS: set(), BEST: set()}
         with Reader(bag / name) as reader:
-            found = {
-                c.topic: store.deserialize_cdr(raw, c.msgtype).generation
-                for c, _, raw in reader.messages()
-                if c.topic in (STATS, BEST)
-            }
-        if BEST in found:
-            assert found[BEST] == found.get(STATS), name
+            for c, _, raw in reader.messages():
+                if c.topic in found:
+                    found[c.topic].add(store.deserialize_cdr(raw, c.msgtype).generation)
+        assert found[BEST] <= found[STATS], (name, found)
 
 
 def test_a_bad_storage_parameter_stops_the_recorder(tmp_path, ros_env):

@@ -17,9 +17,11 @@ from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 from conftest import REPO
+from es_interfaces.msg import FinalTest
 from es_optimizer.bag.pieces import PieceBag, load_metadata
 from es_optimizer.bag.reader import read_run
 from es_optimizer.bag.recording import BEST, GENERATION, MSGTYPES, STATS, STATUS, Recording
+from es_optimizer.bag.topics import FINAL
 from es_optimizer.bag.typestore import trim_cdr
 
 N, LAM = 20, 6
@@ -202,3 +204,27 @@ def test_heartbeats_alone_leave_an_existing_bag_as_it_was(tmp_path):
     feed_generation(again, clock, 1)
     again.close()
     assert read_run(bag).topic_counts[STATUS] == 3  # one per generation, and the early one
+
+
+def test_pieces_end_at_most_once_a_piece_interval_and_nothing_waits_longer(tmp_path):
+    """With ``piece_interval_s`` a generation completed sooner than the interval after the last
+    piece stays in the open piece (not yet acknowledged) until a later message or a poll past
+    the interval finalises it; the run's result is written at once."""
+    clock = Clock()  # 1 ms a message: a generation (3-4 messages) every ~4 ms
+    rec = Recording(tmp_path, run_id="r1", piece_interval_s=0.05)
+    bag = tmp_path / "r1/bag"
+    feed_generation(rec, clock, 0)
+    assert rec.completed == 0 and len(load_metadata(bag)["relative_file_paths"]) == 1
+    for g in range(1, 5):  # within 50 ms of the first piece
+        feed_generation(rec, clock, g)
+    assert rec.completed == 0 and len(load_metadata(bag)["relative_file_paths"]) == 1
+    rec.poll(clock.t + 10_000_000)  # 10 ms later: still too soon
+    assert rec.completed == 0
+    rec.poll(clock.t + 60_000_000)  # past the interval: the waiting generations land together
+    assert rec.completed == 4 and len(load_metadata(bag)["relative_file_paths"]) == 2
+    feed_generation(rec, clock, 5)
+    assert rec.completed == 4
+    rec.feed(FINAL, serialize_message(FinalTest(run_id="r1", generation=5)), clock())
+    assert rec.completed == 5  # the result finalised its piece at once, with generation 5
+    rec.close()
+    assert_generations(read_run(bag), range(6))
