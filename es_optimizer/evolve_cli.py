@@ -17,6 +17,7 @@ directory that attempt created. :func:`supervise` says why each.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import random
 import shlex
@@ -112,22 +113,29 @@ def node_command(module: str, ros_args: list[str]) -> list[str]:
     return [sys.executable, "-m", module, "--ros-args", *ros_args]
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(parent: int | None = None) -> None:
     """In the child: receive SIGINT when the parent dies, even by SIGKILL (Linux), so that a
-    killed es-evolve or es-experiment leaves no nodes behind (they checkpoint and stop)."""
+    killed es-evolve or es-experiment leaves no nodes behind (they checkpoint and stop).
+
+    A parent that died between the fork and the ``prctl`` sends no signal: its child would
+    run on, orphaned (seen under load: a study killed 0.5 s after it started a run's recorder
+    and optimizer left both running). So the child checks that ``parent`` (its parent's pid,
+    passed in before the fork) is still its parent, and ends before it starts otherwise."""
     try:
         import ctypes
 
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
     except OSError:
         pass
+    if parent is not None and os.getppid() != parent:
+        os._exit(1)
 
 
 def start_logged(command: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
     """Start ``command`` with its output appended to ``log`` (the child keeps the file)."""
     with open(log, "a") as out:
         return subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                preexec_fn=_die_with_parent)
+                                preexec_fn=functools.partial(_die_with_parent, os.getpid()))
 
 
 def stop(processes: list[subprocess.Popen]) -> None:
@@ -317,7 +325,8 @@ def replay_best(run_dir: Path, seconds: float) -> None:
     command = [sys.executable, "-m", "es_optimizer.replay_cli", str(run_dir),
                "--seconds", repr(seconds)]
     try:
-        rc = subprocess.run(command, preexec_fn=_die_with_parent).returncode
+        rc = subprocess.run(command, preexec_fn=functools.partial(_die_with_parent,
+                                                                  os.getpid())).returncode
     except Stopped:
         print("es-evolve: replay interrupted; the run itself is complete", flush=True)
         return
@@ -386,7 +395,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, value in overrides.items():
             ros_args += parameter_override(name, value)
         optimizer = subprocess.Popen(node_command("es_optimizer.optimizer_node", ros_args),
-                                     env=env, preexec_fn=_die_with_parent)
+                                     env=env, preexec_fn=functools.partial(_die_with_parent,
+                                                                           os.getpid()))
         rc = supervise(optimizer, recorder, evaluators, logs, hint,
                        remote_evaluators=args.network, family=family)
     except Stopped as stopped:

@@ -255,3 +255,19 @@ def test_resume_refuses_changed_settings_and_keeps_the_run(tmp_path):
         assert all(item in line for item in named), line
         for name, content in saved.items():  # an existing run is never touched
             assert (run / name).read_bytes() == content, name
+
+
+def test_a_child_whose_parent_died_before_it_asked_for_the_signal_ends_at_once():
+    """PR_SET_PDEATHSIG set after the parent died sends nothing: the child checks its parent
+    (here a parent pid that is not its own stands for a parent already gone) and ends before
+    it starts the node, instead of running on as an orphan."""
+    import functools
+
+    from es_optimizer.evolve_cli import _die_with_parent
+
+    orphan = subprocess.Popen(["sleep", "30"], preexec_fn=functools.partial(
+        _die_with_parent, os.getpid() + 4_000_000))
+    assert orphan.wait(timeout=10) == 1
+    child = subprocess.Popen(["true"], preexec_fn=functools.partial(_die_with_parent,
+                                                                    os.getpid()))
+    assert child.wait(timeout=10) == 0
