@@ -65,6 +65,7 @@ def curves_figure(results: list[RunResult], measure: str, line_of: Callable[[Run
     is "reward" or "distance". None when no complete run has a curve of it."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure as MplFigure
+    from matplotlib.ticker import EngFormatter
 
     runs = [r for r in complete(results) if _curve(r, measure) is not None]
     if not runs:
@@ -94,6 +95,8 @@ def curves_figure(results: list[RunResult], measure: str, line_of: Callable[[Run
                             lw=0)
         ax.set_title(labels[problem], fontsize=10)
         ax.set_xlabel(budget_label(here, section5), fontsize=8)
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 200k, 20M: no offset text on
+        # the axis's end, where it ran into the label
         ax.set_ylabel("best post-evaluated reward so far" if measure == "reward"
                       else "distance toward the target (m)", fontsize=8)
         ax.tick_params(labelsize=7)
