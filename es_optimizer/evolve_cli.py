@@ -31,7 +31,7 @@ from pathlib import Path
 import yaml
 
 import es_tasks
-from es_optimizer.ros import shm
+from es_optimizer.ros import parent, shm
 from es_optimizer.ros.foreign import use_own_ros
 from es_optimizer.run.records import claim_run_id
 
@@ -97,6 +97,7 @@ def run_environment(network: bool) -> dict[str, str]:
         # A domain of its own: two runs on one machine must not share /es/request_work.
         env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 200))
     env["PYTHONUNBUFFERED"] = "1"
+    env[parent.VARIABLE] = str(os.getpid())  # its nodes stop when this process is gone
     return env
 
 

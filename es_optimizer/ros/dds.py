@@ -24,6 +24,8 @@ from typing import Any
 
 import rclpy
 
+from es_optimizer.ros import parent
+
 PROFILE = Path(__file__).with_name("fastdds_profile.xml")
 LOCALHOST_PROFILE = Path(__file__).with_name("fastdds_profile_localhost.xml")
 #: Participants one machine's processes can have in all and still discover each other on
@@ -55,6 +57,9 @@ def use_profile(environ: MutableMapping[str, str] = os.environ) -> Path | None:
 
 
 def init(**kwargs: Any) -> None:
-    """``rclpy.init(**kwargs)`` with the profile chosen first (:func:`use_profile`)."""
+    """``rclpy.init(**kwargs)`` with the profile chosen first (:func:`use_profile`), and the
+    node set to stop with the es-evolve or es-experiment that started it
+    (:func:`es_optimizer.ros.parent.follow`)."""
     use_profile()
+    parent.follow()
     rclpy.init(**kwargs)

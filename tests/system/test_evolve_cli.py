@@ -271,3 +271,17 @@ def test_a_child_whose_parent_died_before_it_asked_for_the_signal_ends_at_once()
     child = subprocess.Popen(["true"], preexec_fn=functools.partial(_die_with_parent,
                                                                     os.getpid()))
     assert child.wait(timeout=10) == 0
+
+
+def test_a_node_whose_launcher_is_gone_stops_itself():
+    """ES_STOP_WITH_PARENT names the launcher; a node whose parent is another process (here:
+    a pid that is not its parent stands for a launcher that died) sends itself SIGINT and
+    stops as on Ctrl-C, even if the kernel's death signal was lost during its start-up."""
+    env = {**isolated_ros_env(), "ES_STOP_WITH_PARENT": str(os.getpid() + 4_000_000)}
+    node = subprocess.Popen([sys.executable, "-m", "es_evaluators.cartpole_evaluator"],
+                            cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        assert node.wait(timeout=60) in (0, 130)
+    finally:
+        node.kill()
