@@ -6,7 +6,8 @@ publishes each generation on /es/generation (latched), answers the run's own req
 submit_results services (:mod:`es_optimizer.ros.lease_service`, behind the checks of
 :mod:`es_optimizer.ros.gate`), spreads each post-evaluation over the evaluators' ~/evaluate
 services (:mod:`es_optimizer.ros.spread`), publishes /es/stats and /es/best and writes an atomic
-checkpoint after every generation so that ``resume: true`` continues exactly. The same cycle
+checkpoint at most every ``checkpoint_interval_s`` (and after the last generation) so that
+``resume: true`` continues exactly. The same cycle
 without ROS, in 25 lines, is :func:`es_optimizer.run.local.evolve_locally`.
 
 Run: ``ros2 run es_optimizer optimizer --ros-args --params-file params/ant.yaml``.
@@ -138,7 +139,7 @@ class OptimizerNode(BoundedNode):
             self.out.generation(work)
             while not driver.evaluated() or self.out.holds(work.generation):
                 self.keep_going()
-            driver.conclude()
+            driver.conclude(time.monotonic())
             post = driver.post_evaluation()
             self.posts.append(None if post is None else self.spread(post))
         while self.posts:

@@ -70,7 +70,7 @@ class Outcome:
     row: StatsRow
     fitness: np.ndarray  # the /es/stats fitness array
     behaviour: np.ndarray  # the /es/stats behaviour array, one row per fitness value
-    state: dict[str, Any]  # the checkpoint
+    state: dict[str, Any] | None  # the checkpoint; None: none is due (checkpoint_interval_s)
     note: str  # a debug line on the generation
 
 
@@ -100,8 +100,8 @@ class RunDriver(Protocol):
         """Whether the generation handed out last has every result it needs."""
         ...
 
-    def conclude(self) -> None:
-        """Conclude the generation handed out last (it has been evaluated)."""
+    def conclude(self, now: float) -> None:
+        """Conclude the generation handed out last (it has been evaluated) at ``now``."""
         ...
 
     def post_evaluation(self) -> PostEvaluation | None:
@@ -123,7 +123,8 @@ class EvolutionDriver:
     def __init__(self, evolution: Evolution) -> None:
         self.evolution = evolution
         self.config = evolution.config
-        self.pipeline = Pipeline(evolution, depth=self.config.pipeline_depth)
+        self.pipeline = Pipeline(evolution, depth=self.config.pipeline_depth,
+                                 checkpoint_interval_s=self.config.checkpoint_interval_s)
         self.current: GenerationInProgress | None = None
         self._concluded: Concluded | None = None
 
@@ -151,11 +152,11 @@ class EvolutionDriver:
     def evaluated(self) -> bool:
         return self.current is not None and self.current.complete
 
-    def conclude(self) -> None:
+    def conclude(self, now: float) -> None:
         current, self.current = self.current, None
         if current is None:
             raise RuntimeError("no generation is being evaluated")
-        self._concluded = self.pipeline.conclude(current.plan, current.results)
+        self._concluded = self.pipeline.conclude(current.plan, current.results, now=now)
 
     def post_evaluation(self) -> PostEvaluation | None:
         concluded = self._concluded

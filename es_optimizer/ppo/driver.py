@@ -61,7 +61,7 @@ class PPODriver:
             self._update = self._worker.submit(self._run.update)
         return self._update.done()
 
-    def conclude(self) -> None:
+    def conclude(self, now: float) -> None:
         if self._update is None:
             raise RuntimeError("no update is running")
         self._concluded, self._update = self._update.result(), None

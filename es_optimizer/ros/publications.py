@@ -1,9 +1,9 @@
 """What an optimizer publishes and saves, in the order the recorder and a resumed run need.
 
 A finished generation's best policy (when it improved) goes out before its statistics, because
-the recorder closes a bag piece on the statistics; its messages are kept for the recorder
-(:class:`~es_optimizer.ros.recorder_link.RecorderLink`) before its checkpoint is written, so
-every checkpointed generation can be re-sent to a recorder that missed it.
+the recorder closes a bag piece on the statistics; the messages the recorder has not confirmed
+are kept (:class:`~es_optimizer.ros.recorder_link.RecorderLink`) on disk before a checkpoint is
+written, so every checkpointed generation can be re-sent to a recorder that missed it.
 """
 
 from __future__ import annotations
@@ -74,7 +74,10 @@ class Publications:
             post.mean_behaviour if post is not None else np.zeros(len(behaviour_names))))
         if self.recorder is not None:
             self.recorder.generation_done(done.generation)
-        self.run_dir.checkpoint_state(done.state)
+        if done.state is not None:  # checkpoint_interval_s: not every generation has one
+            if self.recorder is not None:
+                self.recorder.keep_through(done.generation)
+            self.run_dir.checkpoint_state(done.state)
 
     def final_test(self, test: FinalTestRecord) -> None:
         """The run's result: /es/final_test and ``final_test.yaml``."""

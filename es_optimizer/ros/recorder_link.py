@@ -18,7 +18,7 @@ from es_interfaces.msg import RecorderAck
 from es_optimizer.dispatch.generation import RunAborted
 from es_optimizer.ros import names, spinning
 from es_optimizer.ros.qos import LATCHED
-from es_optimizer.storage.outbox import Outbox
+from es_optimizer.storage.outbox import Messages, Outbox
 
 
 class RecorderLink:
@@ -39,7 +39,9 @@ class RecorderLink:
         self.heard = False
         self._first: int | None = None  # the first generation this process publishes
         self._deadline: float | None = None
-        self._sent: dict[int, list[tuple[str, bytes]]] = {}  # generation -> its messages
+        self._sent: dict[int, Messages] = {}  # generation in progress -> its messages
+        self._kept: dict[int, Messages] = {}  # completed, not confirmed by the recorder
+        self._kept_on_disk = -1  # latest generation whose batch went to the outbox
         self._latest: tuple[str, bytes] | None = None  # the newest Generation published
         node.create_subscription(RecorderAck, names.recorded_topic(run_id), self._on_ack,
                                  LATCHED)
@@ -49,8 +51,12 @@ class RecorderLink:
             return
         fresh = self.heard and msg.generation < 0  # a recorder (re)started during the run
         self.heard = True
+        before = self.completed
         self.generation, self.completed = int(msg.generation), int(msg.completed)
-        self.outbox.drop_through(self.completed)
+        for generation in [g for g in self._kept if g <= self.completed]:
+            del self._kept[generation]
+        if self.completed > before:
+            self.outbox.drop_through(self.completed)
         if fresh:
             resent = self._resend()
             if resent:
@@ -60,9 +66,10 @@ class RecorderLink:
     def _resend(self) -> int:
         """Publish the kept generations the recorder lacks, oldest first, then the generation
         in progress again (the latched sample evaluators join on must be the current one)."""
-        pending = [g for g in self.outbox.generations() if g > self.completed]
+        kept = {**self.outbox.entries(), **self._kept}
+        pending = [g for g in sorted(kept) if g > self.completed]
         for g in pending:
-            for topic, data in self.outbox.get(g):
+            for topic, data in kept[g]:
                 self._publish(topic, data)
         if pending and self._latest is not None:
             self._publish(*self._latest)
@@ -110,11 +117,17 @@ class RecorderLink:
         return True
 
     def generation_done(self, generation: int) -> None:
-        """Keep the generation's messages until the recorder confirms them (call this before
-        the checkpoint, so that every checkpointed generation can be re-sent)."""
+        """Keep the generation's messages until the recorder confirms them."""
         sent = self._sent.pop(generation, [])
         if generation > self.completed:
-            self.outbox.put(generation, sent)
+            self._kept[generation] = sent
+
+    def keep_through(self, generation: int) -> None:
+        """Before the checkpoint of ``generation``: the kept generations up to it go to the
+        outbox, so that every checkpointed generation can be re-sent after a crash."""
+        batch = {g: m for g, m in self._kept.items() if self._kept_on_disk < g <= generation}
+        self.outbox.put(batch)
+        self._kept_on_disk = max(self._kept_on_disk, generation)
 
     # --- start and end -------------------------------------------------------------------
 

@@ -69,6 +69,10 @@ PARAMETERS: list[ParamSpec] = [
     ParamSpec("pipeline_depth", 1, "generations in flight: 1 finishes g (post-evaluation, "
               "statistics, checkpoint) before g+1 goes out; 2-3 run g's post-evaluation beside "
               "g+1's evaluation, with the same results (docs/speed.md)", int),
+    ParamSpec("checkpoint_interval_s", 1.0, "write the checkpoint at most once per this many "
+              "seconds (0: after every generation), and always after the run's last "
+              "generation; a run resumed after a crash redoes the generations since, with the "
+              "same results (docs/speed.md)"),
 ]
 
 #: Most generations in flight: each holds a copy of the algorithm's state for its checkpoint.
@@ -128,6 +132,7 @@ class RunConfig:
     recorder_timeout_s: float
     sigma: float | None = None
     pipeline_depth: int = 1
+    checkpoint_interval_s: float = 1.0
     centre_after_update: bool = False
     post_eval_feeds_normaliser: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
@@ -176,6 +181,7 @@ def _check_values(config: RunConfig, task: Any) -> None:
     _finite("heartbeat_timeout_s", config.heartbeat_timeout_s, 0.1)
     _finite("recorder_timeout_s", config.recorder_timeout_s, 0.1)
     _finite("log_interval_s", config.log_interval_s, 0.0)
+    _finite("checkpoint_interval_s", config.checkpoint_interval_s, 0.0)
     try:
         num_params = policies.num_params(config.policy, task.obs_dim, task.act_dim)
     except (ValueError, TypeError, KeyError) as exc:
@@ -265,6 +271,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         recorder_timeout_s=float(values["recorder_timeout_s"]),
         sigma=values.get("sigma"),
         pipeline_depth=int(values["pipeline_depth"]),
+        checkpoint_interval_s=float(values["checkpoint_interval_s"]),
         centre_after_update=bool(unset_or("centre_after_update", chosen.centre_after_update)),
         post_eval_feeds_normaliser=bool(unset_or("post_eval_feeds_normaliser",
                                                  chosen.post_eval_feeds_normaliser)),

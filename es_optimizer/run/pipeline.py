@@ -11,6 +11,11 @@ cycle of :mod:`es_optimizer.run.local`:
 - the checkpoint of g holds the state right after conclude(g) (taken before g+1 is planned,
   whose ``ask`` moves the algorithm on), with g's steps and best policy filled in when g's
   post-evaluation returns: resuming from it is resuming after g, exactly;
+- a checkpoint is written at most once per ``checkpoint_interval_s`` (and after the run's last
+  generation): a resumed run redoes the generations since, with the same results, and the
+  recorder drops what it already holds. The copy of the state is taken at conclude only when a
+  checkpoint is due and a later generation may be planned before g finishes (depth > 1);
+  otherwise nothing has moved the algorithm on when g finishes, and its state is read then;
 - post-evaluations finish in generation order, so the best policy evolves as in the
   generation-at-a-time cycle;
 - a generation is planned only when the run surely goes on: its generation limit is known at
@@ -31,6 +36,7 @@ generation was published, without the previous generation's post-evaluation, sti
 from __future__ import annotations
 
 import copy
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -49,7 +55,7 @@ class Concluded:
     plan: GenerationPlan
     results: GenerationResults
     champion: Champion
-    state: dict[str, Any]  # Evolution.state_dict() right after conclude (a copy)
+    state: dict[str, Any] | None  # Evolution.state_dict() right after conclude (a copy), if due
     training_steps: int  # budget its training episodes used
     best_fitness_ever: float  # the algorithm after tell(g)
     sigma_mean: float
@@ -67,18 +73,28 @@ class Finished:
 
     improved: bool  # the run's best policy is now this generation's champion
     row: StatsRow
-    state: dict[str, Any]  # its checkpoint
+    state: dict[str, Any] | None  # its checkpoint; None: none is due
 
 
 class Pipeline:
     """The generations of one run between conclude and their post-evaluation's return."""
 
-    def __init__(self, evolution: Evolution, depth: int = 3) -> None:
+    def __init__(self, evolution: Evolution, depth: int = 3,
+                 checkpoint_interval_s: float = 0.0) -> None:
         if depth < 1:
             raise ValueError(f"pipeline depth must be at least 1, got {depth}")
         self.evolution, self.depth = evolution, depth
+        self.checkpoint_interval_s = checkpoint_interval_s
         self.in_flight: deque[Concluded] = deque()
         self._starts: dict[int, float] = {}
+        self._checkpointed = -math.inf  # when the last checkpoint's state was taken
+
+    def _take_checkpoint(self, now: float) -> bool:
+        """Whether a checkpoint is due at ``now`` (and, if so, that one is taken now)."""
+        if now - self._checkpointed < self.checkpoint_interval_s:
+            return False
+        self._checkpointed = now
+        return True
 
     def started(self, plan: GenerationPlan, now: float) -> None:
         """Note that generation ``plan`` was published at ``now``."""
@@ -101,14 +117,17 @@ class Pipeline:
             return True
         return None
 
-    def conclude(self, plan: GenerationPlan, results: GenerationResults) -> Concluded:
+    def conclude(self, plan: GenerationPlan, results: GenerationResults, *,
+                 now: float) -> Concluded:
         """Tell the algorithm (Evolution.conclude) and keep what g's checkpoint needs."""
         ev = self.evolution
         before = ev.steps_used
         champion = ev.conclude(plan, results)
+        copied = self.depth > 1 and self._take_checkpoint(now)
         concluded = Concluded(
             plan=plan, results=results, champion=champion,
-            state=copy.deepcopy(ev.state_dict()), training_steps=ev.steps_used - before,
+            state=copy.deepcopy(ev.state_dict()) if copied else None,
+            training_steps=ev.steps_used - before,
             best_fitness_ever=float(ev.algorithm.best_fitness),
             sigma_mean=float(ev.algorithm.sigma_mean),
             started=self._starts.get(plan.generation, float("nan")),
@@ -139,10 +158,16 @@ class Pipeline:
         ev = self.evolution
         improved = ev.keep_best(done.plan, done.results, done.champion, post)
         steps = ev.steps_used - sum(later.training_steps for later in self.in_flight)
-        state = {**done.state, "steps_used": steps,
-                 "best": None if ev.best is None else ev.best.state_dict()}
-        if done.feeds_statistics:  # nothing was concluded after it (may_plan_next waited)
-            state["stats"] = ev.stats.state_dict()
+        state = done.state
+        nothing_since = not self.in_flight and done.generation + 1 not in self._starts
+        if state is None and nothing_since and (self.may_plan_next() is False
+                                                or self._take_checkpoint(now)):
+            state = ev.state_dict()  # nothing concluded or planned since g: the state is g's
+        if state is not None:
+            state = {**state, "steps_used": steps,
+                     "best": None if ev.best is None else ev.best.state_dict()}
+            if done.feeds_statistics:  # nothing was concluded after it (may_plan_next waited)
+                state["stats"] = ev.stats.state_dict()
         end = self._starts.get(done.generation + 1, now)  # g's period: to g+1's start
         self._starts.pop(done.generation, None)
         row = ev.stats_row(done.plan, done.results, done.champion, post,

@@ -1,68 +1,99 @@
-"""What the optimizer published for each completed generation and its recorder has not yet
+"""What the optimizer published for the completed generations its recorder has not yet
 confirmed on disk, kept in the run directory.
 
 A run killed between publishing a generation's messages and the recorder writing them would
 otherwise leave a hole in the bag: the DDS history dies with the process, and the resumed run
-goes on from its checkpoint without publishing that generation again. An entry is written
-before the generation's checkpoint (so every checkpointed generation has one until the
-recorder confirms it) and deleted when the recorder reports the generation on disk. Writes
-and deletions go through the run's :class:`~es_optimizer.storage.writes.Writes`, in order with
-the checkpoint; reading waits for them.
+goes on from its checkpoint without publishing that generation again. So before each
+checkpoint the generations up to it that the recorder has not confirmed go into one file, a
+batch (so every checkpointed generation has an entry until the recorder confirms it), and a
+batch is deleted when the recorder reports its last generation on disk. A checkpoint comes at
+most once per ``checkpoint_interval_s``: the generations after the last one are only in memory
+(:class:`~es_optimizer.ros.recorder_link.RecorderLink`), and a resumed run does them again.
+Writes and deletions go through the run's :class:`~es_optimizer.storage.writes.Writes`, in
+order with the checkpoint; reading waits for them.
 """
 
 from __future__ import annotations
 
 import functools
 import pickle
-from collections.abc import Callable
 from pathlib import Path
 
 from es_optimizer.storage.writes import Writes, write_atomic
 
+#: One generation's messages: (topic, serialized message) pairs in the order published.
+Messages = list[tuple[str, bytes]]
+
 
 class Outbox:
-    """One file per generation: the serialized messages, in the order they were published."""
+    """Batches of generations, each file named by the batch's last generation."""
 
     def __init__(self, path: Path, writes: Writes | None = None) -> None:
         self.path = path
         self.writes = writes if writes is not None else Writes()
 
-    def _file(self, generation: int) -> Path:
-        return self.path / f"{generation:09d}.pkl"
+    def _file(self, last: int) -> Path:
+        return self.path / f"{last:09d}.pkl"
 
-    def put(self, generation: int, messages: list[tuple[str, bytes]]) -> None:
-        """Keep ``messages`` ((topic, serialized message) pairs) of ``generation``, atomically."""
-        data = pickle.dumps(messages, protocol=pickle.HIGHEST_PROTOCOL)
-        self.writes.submit(functools.partial(write_atomic, self._file(generation), data))
+    def put(self, batch: dict[int, Messages]) -> None:
+        """Keep ``batch`` (generation -> its messages), atomically, in one file."""
+        if batch:
+            data = pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
+            self.writes.submit(functools.partial(write_atomic, self._file(max(batch)), data))
+
+    def entries(self) -> dict[int, Messages]:
+        """Every kept generation's messages, oldest first."""
+        self.writes.flush()
+        found: dict[int, Messages] = {}
+        for path in self._batches():
+            found.update(_load(path))
+        return dict(sorted(found.items()))
 
     def generations(self) -> list[int]:
-        self.writes.flush()
-        return self._on_disk()
+        return list(self.entries())
 
-    def _on_disk(self) -> list[int]:
+    def _batches(self) -> list[Path]:
         if not self.path.is_dir():
             return []
-        return sorted(int(p.stem) for p in self.path.glob("*.pkl"))
-
-    def get(self, generation: int) -> list[tuple[str, bytes]]:
-        self.writes.flush()
-        with open(self._file(generation), "rb") as src:
-            return pickle.load(src)
+        return sorted(p for p in self.path.glob("*.pkl") if p.stem.isdigit())
 
     def drop_through(self, generation: int) -> None:
-        """Forget every generation up to ``generation`` (the recorder has them)."""
-        self.writes.submit(functools.partial(self._drop, lambda g: g <= generation))
+        """Forget the batches that end at ``generation`` or before (the recorder has them)."""
+        self.writes.submit(functools.partial(self._drop_through, generation))
 
     def drop_from(self, generation: int) -> None:
         """Forget ``generation`` and later ones (not checkpointed: the run does them again)."""
-        self.writes.submit(functools.partial(self._drop, lambda g: g >= generation))
+        self.writes.submit(functools.partial(self._drop_from, generation))
 
-    def _drop(self, which: Callable[[int], bool]) -> None:
-        """Delete the entries of the generations ``which`` selects, and the temporary files a
+    def _drop_through(self, generation: int) -> None:
+        """Delete the batches ending at ``generation`` or before, and the temporary files a
         process killed mid-write left for them."""
-        if not self.path.is_dir():
-            return
-        for path in self.path.iterdir():
+        for path in self._files():
             stem = path.name.split(".", 1)[0]
-            if stem.isdigit() and which(int(stem)):
+            if stem.isdigit() and int(stem) <= generation:
                 path.unlink(missing_ok=True)
+
+    def _drop_from(self, generation: int) -> None:
+        """Delete the generations from ``generation`` on; a batch that also holds earlier ones
+        keeps those."""
+        for path in self._files():
+            stem = path.name.split(".", 1)[0]
+            if not stem.isdigit() or int(stem) < generation:
+                continue
+            if path.suffix == ".pkl":
+                earlier = {g: m for g, m in _load(path).items() if g < generation}
+                if earlier:
+                    write_atomic(self._file(max(earlier)), pickle.dumps(
+                        earlier, protocol=pickle.HIGHEST_PROTOCOL))
+            path.unlink(missing_ok=True)
+
+    def _files(self) -> list[Path]:
+        return list(self.path.iterdir()) if self.path.is_dir() else []
+
+
+def _load(path: Path) -> dict[int, Messages]:
+    """A batch file's generations; a file of one generation's message list (the format before
+    batches) is that generation's."""
+    with open(path, "rb") as src:
+        content = pickle.load(src)
+    return content if isinstance(content, dict) else {int(path.stem): content}

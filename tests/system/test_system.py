@@ -30,6 +30,7 @@ from system import (
 from conftest import REPO, isolated_ros_env
 from es_optimizer.bag.reader import read_run
 from es_optimizer.inspect_cli import print_run
+from es_optimizer.storage.outbox import Outbox
 from es_optimizer.storage.policy_file import load_policy
 
 GENERATIONS = list(range(SHORT_RUN["max_generations"]))
@@ -241,9 +242,10 @@ def test_generations_the_recorder_missed_before_a_crash_are_resent_on_resume(tmp
     """The recorder dies while the optimizer completes and checkpoints generations, then the
     optimizer is SIGKILLed: what no recorder got died with the optimizer's DDS history. The
     resumed optimizer re-sends the checkpointed generations its (new) recorder has not on
-    disk (runs/<id>/outbox), and the bag ends complete, equal to the reference."""
+    disk (runs/<id>/outbox), and the bag ends complete, equal to the reference. (A checkpoint
+    every generation, so that several checkpointed generations wait in the outbox.)"""
     system = System(tmp_path, isolated_ros_env())
-    params = system.params(**RECORDED_RUN, run_id="holes")
+    params = system.params(**RECORDED_RUN, run_id="holes", checkpoint_interval_s=0.0)
     try:
         recorder = system.recorder("run_id:=holes")
         system.evaluator(0)
@@ -253,7 +255,7 @@ def test_generations_the_recorder_missed_before_a_crash_are_resent_on_resume(tmp
         system.wait_for(first, "gen     3")
         first.send_signal(signal.SIGKILL)
         first.wait()
-        outbox = sorted(p.name for p in (system.runs / "holes/outbox").iterdir())
+        outbox = Outbox(system.runs / "holes/outbox").generations()
         assert len(outbox) >= 2, f"generations 1..3 await a recorder: {outbox}"
         system.recorder("run_id:=holes", name="recorder_second")
         second = system.optimizer(params, "resume:=true", name="optimizer_second")

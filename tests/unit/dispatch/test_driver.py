@@ -83,7 +83,7 @@ def _drive(driver: RunDriver, config, task) -> list:
         while not driver.evaluated():
             for evaluator in ("a", "b"):
                 _submit(driver, task, evaluator, clock)
-        driver.conclude()
+        driver.conclude(clock)
         posts.append(driver.post_evaluation())
     while posts:
         turn()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -50,13 +51,15 @@ def _centre(config, task, evolution, plan) -> tuple[np.ndarray, EpisodeResults]:
                                                          conditions))
 
 
-def _pipelined(config, task, evolution: Evolution | None = None):
+def _pipelined(config, task, evolution: Evolution | None = None, depth: int = 3,
+               checkpoint_interval_s: float = 0.0):
     """The node's order: post-evaluations finish one generation late (two in flight). Each
     generation's centre, taken right after it is concluded as the node takes it, is evaluated
     and settled only when the generation is the oldest in flight, after later generations
-    have moved the algorithm on."""
+    have moved the algorithm on. The clock advances 1 s a generation."""
     evolution = evolution or Evolution(config, task)
-    pipeline = Pipeline(evolution, depth=3)  # the overlap, as deep as it goes
+    pipeline = Pipeline(evolution, depth=depth,  # 3: the overlap, as deep as it goes
+                        checkpoint_interval_s=checkpoint_interval_s)
     finished, clock, centres = [], 0.0, {}
 
     def finish_oldest() -> None:
@@ -81,7 +84,7 @@ def _pipelined(config, task, evolution: Evolution | None = None):
         results = evolution.new_results(plan)
         results.store_batch(plan.candidate_ids,
                             evaluate(task, work_of(config, plan), plan.candidate_ids))
-        pipeline.conclude(plan, results)
+        pipeline.conclude(plan, results, now=clock)
         if evolution.centre_after_update:
             centres[plan.generation] = evolution.centre_evaluation(plan)
     while pipeline.in_flight:
@@ -159,3 +162,38 @@ def test_periods_add_up_and_runs_without_post_evaluation_finish_at_once():
     assert all(f.row.generation_wall_s == pytest.approx(1.0) for f in finished[:-1])
     for mine, ref in zip(finished, local, strict=True):
         assert _same(_row(mine.row), _row(ref.row))
+
+
+@pytest.mark.parametrize("depth", [1, 3])
+def test_checkpoints_on_an_interval_resume_exactly_and_the_last_generation_has_one(depth):
+    """With a checkpoint at most every 2.5 s (generations take 1 s), only some generations
+    carry a state — taken at conclude (depth 3: a later one is planned before g finishes) or
+    read when g finishes (depth 1: nothing moved the algorithm on) — the last always does, and
+    each resumes as the uninterrupted run; the rows are those of a checkpoint every time."""
+    config, task = _config("cma_es", max_generations=8)
+    every, _ = _pipelined(config, task, depth=depth)
+    spaced, _ = _pipelined(config, task, depth=depth, checkpoint_interval_s=2.5)
+    assert [_row(f.row) for f in spaced] == [_row(f.row) for f in every]
+    with_state = [f.row.generation for f in spaced if f.state is not None]
+    assert with_state[0] == 0 and with_state[-1] == 7, with_state
+    assert 2 <= len(with_state) < 8
+    assert all(b - a >= 2 for a, b in itertools.pairwise(with_state[:-1]))
+    for g in with_state[:-1]:
+        assert _same_state(spaced[g].state, every[g].state)
+        resumed = Evolution(config, task)
+        resumed.load_state_dict(copy.deepcopy(spaced[g].state))
+        rest, _ = _pipelined(config, task, resumed, depth=depth, checkpoint_interval_s=2.5)
+        assert [f.row.generation for f in rest] == list(range(g + 1, 8))
+        for mine, ref in zip(rest, every[g + 1:], strict=True):
+            assert _same(_row(mine.row), _row(ref.row))
+
+
+def _same_state(a, b) -> bool:
+    """Two checkpoint states hold the same values (arrays compared by content)."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same_state(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(_same_state(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray):
+        return np.array_equal(a, b)
+    return a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))

@@ -225,7 +225,7 @@ def test_a_pipelined_run_waits_for_a_post_evaluation_that_feeds_and_stays_exact(
         results = evolution.new_results(plan)
         results.store_batch(plan.candidate_ids,
                             evaluate(task, work_of(config, plan), plan.candidate_ids))
-        pipeline.conclude(plan, results)
+        pipeline.conclude(plan, results, now=0.0)
     while pipeline.in_flight:
         finish_oldest()
     assert held > 0

@@ -86,19 +86,49 @@ def test_outbox_reads_see_the_queued_writes_and_deletions(tmp_path):
     writes.submit(gate.wait)
     outbox = Outbox(tmp_path / "outbox", writes)
     for g in range(4):
-        outbox.put(g, [("/es/stats", pickle.dumps(g))])
+        outbox.put({g: [("/es/stats", pickle.dumps(g))]})
     outbox.drop_through(1)
     threading.Timer(0.05, gate.set).start()
     assert outbox.generations() == [2, 3]  # waits for the thread
-    assert outbox.get(3) == [("/es/stats", pickle.dumps(3))]
+    assert outbox.entries()[3] == [("/es/stats", pickle.dumps(3))]
     outbox.drop_from(3)
     assert outbox.generations() == [2]
     writes.close()
 
 
+def test_a_batch_stays_until_its_last_generation_is_confirmed(tmp_path):
+    """One file per checkpoint holds every generation up to it the recorder lacks: a
+    confirmation inside the batch keeps it (its later generations are not on disk)."""
+    outbox = Outbox(tmp_path / "outbox")
+    outbox.put({g: [("/es/stats", bytes([g]))] for g in (4, 5, 6)})
+    outbox.put({7: [("/es/stats", b"7")]})
+    assert [p.name for p in sorted((tmp_path / "outbox").iterdir())] == [
+        "000000006.pkl", "000000007.pkl"]
+    outbox.drop_through(5)
+    assert outbox.generations() == [4, 5, 6, 7]
+    outbox.drop_through(6)
+    assert outbox.generations() == [7]
+
+
+def test_dropping_from_a_generation_keeps_the_earlier_ones_of_its_batch(tmp_path):
+    outbox = Outbox(tmp_path / "outbox")
+    outbox.put({g: [("/es/stats", bytes([g]))] for g in (2, 3, 4)})
+    outbox.drop_from(4)
+    assert outbox.entries() == {2: [("/es/stats", b"\x02")], 3: [("/es/stats", b"\x03")]}
+    outbox.drop_from(0)
+    assert outbox.entries() == {}
+
+
+def test_an_outbox_of_one_file_per_generation_still_reads(tmp_path):
+    """Run directories written before batches: a file per generation, its message list."""
+    (tmp_path / "outbox").mkdir()
+    (tmp_path / "outbox" / "000000012.pkl").write_bytes(pickle.dumps([("/es/stats", b"x")]))
+    assert Outbox(tmp_path / "outbox").entries() == {12: [("/es/stats", b"x")]}
+
+
 def test_outbox_deletions_take_the_temporaries_of_a_killed_write(tmp_path):
     outbox = Outbox(tmp_path / "outbox")
-    outbox.put(8, [])
+    outbox.put({8: []})
     (tmp_path / "outbox" / "000000009.pkl.tmp").write_bytes(b"torn")  # SIGKILL mid-write
     outbox.drop_through(9)
     assert list((tmp_path / "outbox").iterdir()) == []
