@@ -35,6 +35,8 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from proc_cpu import read_stat  # noqa: E402
+
 from es_optimizer.bag.reader import read_run  # noqa: E402
 from es_optimizer.evolve_cli import read_params  # noqa: E402
 from es_optimizer.run.config import PARAMETERS, resolve  # noqa: E402
@@ -46,7 +48,6 @@ PARAMS = REPO / "params/double_pole.yaml"
 PROBLEM = "double_pole"
 #: What the per-process CPU sampler looks for in a process's command line.
 ROLES = {"optimizer": "es_optimizer.optimizer_node", "recorder": "es_optimizer.recorder_node"}
-HZ = os.sysconf("SC_CLK_TCK")
 
 
 def run_overrides(steps: int) -> dict:
@@ -95,15 +96,13 @@ class CpuSampler(threading.Thread):
     def _sample(self, entry: Path) -> None:
         try:
             command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-            role = next((r for r, module in ROLES.items() if module in command), None)
-            if role is None:
-                return
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except (OSError, StopIteration):
+        except OSError:
             return
-        if int(fields[3]) != self.session:  # field 6 of /proc/<pid>/stat: the session id
+        role = next((r for r, module in ROLES.items() if module in command), None)
+        stat = None if role is None else read_stat(entry.name)
+        if stat is None or stat[0] != self.session:  # another study's process
             return
-        cpu = (int(fields[11]) + int(fields[12])) / HZ  # utime + stime
+        cpu = stat[1]
         key = (role, int(entry.name))
         self.seen[key] = max(self.seen.get(key, 0.0), cpu)
 

@@ -5,8 +5,10 @@ For a params file (default: HalfCheetah, popsize 40) it runs G generations twice
       conclude → post-evaluate, the very code the nodes run, without any middleware;
   (b) an optimizer node and N evaluator nodes (separate processes, real DDS, localhost).
 It prints the speed-up (a)/(b) over the generations after the first two (warm-up: JIT
-caches, noise tables, simulator start-up), and the share of (b)'s wall time not spent inside
-evaluation, 1 − Σ eval_seconds / (N · Σ wall). Both runs must give the same fitness
+caches, noise tables, simulator start-up), the share of (b)'s wall time not spent inside
+evaluation, 1 − Σ eval_seconds / (N · Σ wall), and the CPU the optimizer and the recorder
+processes spent per generation over those generations (from /proc, between the generations'
+stamps: start-up left out). Both runs must give the same fitness
 (best and mean of every generation), which the script checks. No assertion on time: the
 machine is shared and noisy.
 
@@ -31,6 +33,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: Generations left out of the timing: JIT caches, noise tables and simulators start up.
 WARM_UP = 2
 sys.path.insert(0, str(REPO))
+
+from proc_cpu import CpuTrace  # noqa: E402
 
 from es_optimizer.bag.reader import read_run  # noqa: E402
 from es_optimizer.evolve_cli import (  # noqa: E402
@@ -70,9 +74,10 @@ def _in_process(values: dict, generations: int) -> tuple[list[float], list[tuple
 
 
 def distributed(params_path: Path, overrides: dict[str, str], generations: int,
-                evaluators: int, family: str) -> list[dict]:
+                evaluators: int, family: str) -> tuple[list[dict], dict[str, CpuTrace]]:
     """Per-generation rows (from the recorded bag) of the same run done by an optimizer node,
-    ``evaluators`` evaluator nodes and a recorder."""
+    ``evaluators`` evaluator nodes and a recorder, and the CPU traces of the optimizer and
+    the recorder processes."""
     runs = Path(tempfile.mkdtemp(prefix="bench_system_"))
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 200)), PYTHONUNBUFFERED="1")
@@ -82,19 +87,25 @@ def distributed(params_path: Path, overrides: dict[str, str], generations: int,
     procs = [subprocess.Popen([sys.executable, "-m", *command], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for command in [recorder, *([n] for n in nodes)]]
+    traces = {"recorder": CpuTrace(procs[0].pid)}
     args = ["--params-file", str(params_path)]
     for name, value in {**overrides, "max_generations": str(generations), "run_id": "bench",
                         "runs_dir": str(runs), "log_interval_s": "1000",
                         "wait_for_recorder": "true"}.items():
         args += parameter_override(name, value)
     try:
-        subprocess.run([sys.executable, "-m", "es_optimizer.optimizer_node", "--ros-args",
-                        *args], env=env, check=True)
+        optimizer = subprocess.Popen([sys.executable, "-m", "es_optimizer.optimizer_node",
+                                      "--ros-args", *args], env=env)
+        traces["optimizer"] = CpuTrace(optimizer.pid)
+        for trace in traces.values():
+            trace.start()
+        if optimizer.wait() != 0:
+            raise SystemExit(f"bench_system: the optimizer failed ({optimizer.returncode})")
     finally:
         for proc in procs:
             proc.send_signal(signal.SIGINT)  # the recorder finalises its last piece
             proc.wait()
-    return [row.__dict__ for row in read_run(runs / "bench/bag", arrays=False).rows]
+    return [row.__dict__ for row in read_run(runs / "bench/bag", arrays=False).rows], traces
 
 
 def main() -> None:
@@ -109,7 +120,8 @@ def main() -> None:
     family = family_of(values["task"])
 
     walls, fitness = in_process(values, args.generations)
-    rows = distributed(args.params, overrides, args.generations, args.evaluators, family)
+    rows, traces = distributed(args.params, overrides, args.generations, args.evaluators,
+                               family)
     same = fitness == [(r["fitness_best"], r["fitness_mean"]) for r in rows]
     steady = slice(WARM_UP, None)
     base = sum(walls[steady])
@@ -125,6 +137,11 @@ def main() -> None:
     print(f"speed-up              : {base / wall:8.2f}  (target >= 1.9)")
     print(f"not in evaluation     : {100 * (1 - evals / (args.evaluators * wall)):8.1f} %"
           f"  (target <= 5 %)")
+    timed = args.generations - WARM_UP  # from the stamp of the last warm-up generation on
+    for role, trace in traces.items():
+        cpu = trace.between(rows[WARM_UP - 1]["stamp"], rows[-1]["stamp"])
+        print(f"{role + ' CPU':22s}: {1000 * cpu / timed:8.2f} ms a generation (steady "
+              f"state; {trace.samples[-1][1]:.1f} s in all, start-up included)")
 
 
 if __name__ == "__main__":

@@ -129,8 +129,9 @@ class GenerationInProgress:
             arrays = self._shaped(s, len(ids))
         except ValueError as exc:
             return Verdict(False, str(exc))
-        nan = [c for c, f, r in zip(ids, arrays["fitness"], arrays["episode_returns"],
-                                    strict=True) if not (np.isfinite(f) and np.isfinite(r).all())]
+        finite = np.isfinite(arrays["fitness"]) & np.isfinite(
+            arrays["episode_returns"].reshape(len(ids), -1)).all(axis=1)
+        nan = [c for c, ok in zip(ids, finite.tolist(), strict=True) if not ok]
         if nan:
             for c in nan:
                 self.nan_strikes[c] = self.nan_strikes.get(c, 0) + 1

@@ -27,6 +27,11 @@ from es_optimizer.run.config import RunConfig
 from es_optimizer.run.post_eval import EpisodeResults, PostEvalSchedule, Unanswered
 from es_tasks.base import EvalConditions
 
+#: Seconds an evaluator's ~/evaluate service found ready counts as ready without asking the
+#: graph again: the loop asks on every turn while a chunk waits (~15 turns a double-pole
+#: generation), and a chunk sent to an evaluator that went away is re-sent (``lost``).
+READY_FOR_S = 0.5
+
 
 class EvaluateClients:
     """One ~/evaluate client per evaluator, made on first use."""
@@ -34,6 +39,7 @@ class EvaluateClients:
     def __init__(self, node: Node) -> None:
         self.node = node
         self._clients: dict[str, Any] = {}
+        self._ready_until: dict[str, float] = {}
 
     def __call__(self, name: str) -> Any:
         if name not in self._clients:
@@ -42,7 +48,16 @@ class EvaluateClients:
         return self._clients[name]
 
     def ready(self, names: list[str]) -> list[str]:
-        return [name for name in names if self(name).service_is_ready()]
+        now = time.monotonic()
+        return [name for name in names if self._ready(name, now)]
+
+    def _ready(self, name: str, now: float) -> bool:
+        if self._ready_until.get(name, -1.0) > now:
+            return True
+        if not self(name).service_is_ready():
+            return False
+        self._ready_until[name] = now + READY_FOR_S
+        return True
 
 
 def takers(clients: EvaluateClients, alive: list[str], unanswered: Unanswered,
@@ -81,7 +96,7 @@ class SpreadEvaluation:
         """Send waiting chunks to ``free``, file the answers that came, re-send the lost
         (``alive``: the evaluators alive; a chunk out to another is lost)."""
         schedule, config = self.schedule, self.config
-        for chunk, name in schedule.assign(free, time.monotonic()):
+        for chunk, name in schedule.assign(free, time.monotonic()) if free else ():
             request = convert.evaluate_request(config.task, config.task_options, config.policy,
                                                self.genome, schedule.chunk_conditions(chunk))
             request.nonce = new_nonce()
@@ -92,7 +107,7 @@ class SpreadEvaluation:
                 future, nonce = self.futures.pop(chunk)
                 self._take(chunk, name, future.result(), nonce)
         now = time.monotonic()
-        for chunk, name in schedule.lost(now, alive):
+        for chunk, name in schedule.lost(now, alive) if schedule.running else ():
             self.clients(name).remove_pending_request(self.futures.pop(chunk)[0])
             self.unanswered.note(name, now)
             self.warn(f"{name} did not answer an evaluation request; re-sending its episodes "
