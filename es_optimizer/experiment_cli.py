@@ -4,7 +4,9 @@ Expands the study (es_optimizer.study.spec) into runs, starts one pool of evalua
 per simulator family the runs need (``--evaluators`` each, default one per core) and keeps
 ``--parallel`` runs going at once, each an optimizer and a recorder process on the same DDS
 domain: the evaluators serve whichever run has candidates waiting, and a run's results do not
-depend on which others share the pool. Everything lands in ``studies/<name>/runs/<run_id>/``.
+depend on which others share the pool. The next run starts when one is about to end
+(:data:`EARLY_START_S`), so that its start-up does not leave the pool idle. Everything lands
+in ``studies/<name>/runs/<run_id>/``.
 
 Run again after an interruption (Ctrl-C, or SIGKILL of this process: its children follow it)
 and it skips the finished runs and resumes the interrupted ones from their checkpoints — except
@@ -33,6 +35,8 @@ import yaml
 
 import es_tasks
 from es_optimizer.evolve_cli import (
+    POLL_S,
+    STOP_GRACE_S,
     clean_shared_memory,
     node_command,
     parameter_override,
@@ -52,6 +56,12 @@ NOT_RESUMABLE = frozenset({PPO})
 PROGRESS_RE = re.compile(r"steps ([0-9.e+]+)/([0-9.e+]+)")
 #: Default seconds between rewrites of the status page (also rewritten as runs start and end).
 STATUS_INTERVAL_S = 10.0
+#: A run expected to end within this many seconds (from its progress so far) no longer counts
+#: against ``--parallel``: the next run starts beside it, so that the next run's start-up — its
+#: processes, their discovery, its recorder's first acknowledgement: ~6 s here under load —
+#: and the first one's end (its last acknowledgement, its processes stopping: ~3 s) overlap
+#: instead of leaving the pool idle between them.
+EARLY_START_S = 10.0
 
 
 @dataclass
@@ -61,6 +71,24 @@ class Running:
     recorder: subprocess.Popen
     log: Path
     started: float
+
+
+@dataclass
+class Ending:
+    """A run whose optimizer exited (with ``rc``, at monotonic ``at``), its recorder closing
+    the bag: the run is done, or failed, once the recorder has stopped."""
+
+    run: Running
+    rc: int
+    at: float
+
+    def recorder_stopped(self) -> bool:
+        """Whether the recorder has exited (killed once it ignored SIGINT for the grace)."""
+        recorder = self.run.recorder
+        if recorder.poll() is None and time.monotonic() - self.at > STOP_GRACE_S:
+            recorder.kill()
+            recorder.wait()
+        return recorder.poll() is not None
 
 
 def run_state(run_dir: Path) -> str:
@@ -116,6 +144,15 @@ def progress_of(log: Path) -> tuple[float, float]:
     return (float(found[-1][0]), float(found[-1][1])) if found else (0.0, 0.0)
 
 
+def ending_soon(run: Running, now: float) -> bool:
+    """Whether ``run`` is expected to end within :data:`EARLY_START_S` at the pace its
+    progress lines show."""
+    used, budget = progress_of(run.log)
+    if used <= 0 or budget <= 0:
+        return False  # no progress line yet
+    return used >= budget or (now - run.started) * (budget - used) / used < EARLY_START_S
+
+
 def start_pools(families: set[str], count: int, env: dict[str, str],
                 logs: Path) -> list[subprocess.Popen]:
     logs.mkdir(parents=True, exist_ok=True)
@@ -144,32 +181,38 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     print(f"es-experiment: {evaluators} evaluator(s) per family {sorted(families)} on "
           f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}; logs in {study_dir / 'logs'}", flush=True)
     pending, running, failed, done = list(todo), [], [], len(runs) - len(todo)
+    ending: list[Ending] = []  # optimizer exited, recorder finishing its bag
     t0, last = time.monotonic(), -1e9
     status = LiveStatus(StatusPage(study_dir, study.name), runs_dir, runs)
     print(f"es-experiment: live status in {status.page.path}", flush=True)
     try:
-        while pending or running:
+        while pending or running or ending:
             changed = False
-            while pending and len(running) < parallel:
+            now = time.monotonic()
+            while pending and sum(not ending_soon(r, now) for r in running) < parallel:
                 running.append(start_run(pending.pop(0), runs_dir, env))
                 changed = True
-            time.sleep(0.5)
+            time.sleep(POLL_S)
             for run in list(running):
                 rc = run.optimizer.poll()
                 if rc is None:
                     continue
                 running.remove(run)
                 changed = True
-                stop([run.recorder])
-                wall = time.monotonic() - run.started
-                if rc == 0:
+                if run.recorder.poll() is None:
+                    run.recorder.send_signal(signal.SIGINT)  # it closes the bag; reaped below
+                ending.append(Ending(run, rc, time.monotonic()))
+            for end in [e for e in ending if e.recorder_stopped()]:
+                ending.remove(end)
+                if end.rc == 0:
                     done += 1
-                    (runs_dir / run.spec.run_id / COMPLETE).write_text(yaml.safe_dump(
-                        {"run_id": run.spec.run_id, "wall_s": round(wall, 1)}))
+                    (runs_dir / end.run.spec.run_id / COMPLETE).write_text(yaml.safe_dump(
+                        {"run_id": end.run.spec.run_id,
+                         "wall_s": round(end.at - end.run.started, 1)}))
                 else:
-                    failed.append(run.spec.run_id)
-                    print(f"es-experiment: run {run.spec.run_id} failed (exit {rc}); see "
-                          f"{run.log}", flush=True)
+                    failed.append(end.run.spec.run_id)
+                    print(f"es-experiment: run {end.run.spec.run_id} failed (exit {end.rc}); "
+                          f"see {end.run.log}", flush=True)
             now = time.monotonic()
             if now - last >= log_interval_s:
                 last = now
@@ -180,7 +223,8 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     except KeyboardInterrupt:
         print("\nes-experiment: interrupted; run the same command again to resume",
               flush=True)
-        stop([r.optimizer for r in running] + [r.recorder for r in running] + pool)
+        stop([r.optimizer for r in running] + [r.recorder for r in running]
+             + [e.run.recorder for e in ending] + pool)
         status.write(running, failed, "interrupted; run the same command again to resume",
                      final=True)
         return 130
@@ -267,7 +311,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=None,
                         help="at most this many replications per problem (reduced studies)")
     parser.add_argument("--parallel", type=int, default=os.cpu_count() or 1,
-                        help="runs at once (default: one per core)")
+                        help="runs at once (default: one per core); the next run starts "
+                        f"when one is expected to end within {EARLY_START_S:g} s, so that "
+                        "its start-up overlaps that end")
     parser.add_argument("--evaluators", type=int, default=os.cpu_count() or 1,
                         help="evaluator processes per simulator family (default: one per core)")
     parser.add_argument("--shard", type=parse_shard, default=(1, 1), help="i/k: this machine "
