@@ -45,7 +45,7 @@ from rosbags.interfaces import Qos
 from .pieces import Log, PieceBag, SilentLog, TopicSpec
 from .reader import read_run
 from .topics import BEST, FINAL, GENERATION, MSGTYPES, STATS, STATUS
-from .typestore import es_typestore, trim_cdr
+from .typestore import decode_cdr, es_typestore, peek_run_id
 
 #: run ids become directory names; anything else is refused.
 RUN_ID_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
@@ -111,9 +111,13 @@ class Recording:
     def feed(self, topic: str, raw: bytes, t_ns: int) -> None:
         """Take one serialized message received at ``t_ns`` (ns since the epoch)."""
         msgtype = MSGTYPES[topic]
+        if self.run_id is not None and topic != STATUS:
+            other = peek_run_id(raw)  # another run's message: dropped without decoding it
+            if other is not None and other != self.run_id:
+                self._ignore(topic, other)
+                return
         try:
-            data = trim_cdr(self.store, raw, msgtype)
-            msg = self.store.deserialize_cdr(data, msgtype)
+            data, msg = decode_cdr(self.store, raw, msgtype)
         except Exception as err:  # a malformed message must not stop the recording
             self.log.warning(f"dropped an undecodable message on {topic}: {err}")
             return

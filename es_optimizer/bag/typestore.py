@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
+from typing import Any
 
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
@@ -84,10 +85,33 @@ def trim_cdr(store: Typestore, raw: bytes | memoryview, typename: str) -> bytes:
     such sequence of zeros. rosbags' reader rejects more than 3 trailing bytes; cutting the
     payload at the end of its last field gives the exact message, byte for byte.
     """
+    return decode_cdr(store, raw, typename)[0]
+
+
+def decode_cdr(store: Typestore, raw: bytes | memoryview, typename: str) -> tuple[bytes, Any]:
+    """The message trimmed as :func:`trim_cdr` does, and the message itself: finding its end
+    decodes it, so a caller that needs both decodes once."""
     data = memoryview(raw)
     if len(data) < 4 or bytes(data[:2]) not in {b"\x00\x00", b"\x00\x01"}:
         raise ValueError(f"not a CDR payload for {typename}")
     msgdef = store.get_msgdef(typename)
     decode = msgdef.deserialize_cdr_le if data[1] else msgdef.deserialize_cdr_be
-    _, end = decode(data[4:], 0, msgdef.cls, store)
-    return bytes(data[: 4 + end])
+    message, end = decode(data[4:], 0, msgdef.cls, store)
+    return bytes(data[: 4 + end]), message
+
+
+def peek_run_id(raw: bytes | memoryview) -> str | None:
+    """The ``run_id`` of a serialized message whose first fields are ``builtin_interfaces/Time
+    stamp`` and ``string run_id`` (Generation, GenerationStats, Policy, FinalTest), read from
+    its bytes without decoding the rest; None where the bytes do not look like that (the
+    caller then decodes the whole message, which says what is wrong)."""
+    data = bytes(raw[:4096])
+    if len(data) < 20 or data[:2] != b"\x00\x01":  # little-endian CDR: what rmw_fastrtps sends
+        return None
+    length = int.from_bytes(data[12:16], "little")  # after the header and the 8-byte stamp
+    if not 1 <= length <= len(data) - 16 or data[16 + length - 1] != 0:
+        return None
+    try:
+        return data[16:16 + length - 1].decode()
+    except UnicodeDecodeError:
+        return None

@@ -22,7 +22,7 @@ from es_optimizer.bag.pieces import PieceBag, load_metadata
 from es_optimizer.bag.reader import read_run
 from es_optimizer.bag.recording import BEST, GENERATION, MSGTYPES, STATS, STATUS, Recording
 from es_optimizer.bag.topics import FINAL
-from es_optimizer.bag.typestore import trim_cdr
+from es_optimizer.bag.typestore import peek_run_id, trim_cdr
 
 N, LAM = 20, 6
 SECOND = 1_000_000_000
@@ -178,6 +178,31 @@ def test_foreign_and_unsafe_run_ids_are_ignored(tmp_path):
     assert [e.evaluator_id for e in run.evaluators] == ["/eval_a", "/eval_b"]
     assert run.topic_counts == {GENERATION: 1, STATS: 1, BEST: 1, STATUS: 2}
     assert rec.ignored == 5 and sorted(os.listdir(tmp_path)) == ["r2"]
+
+
+def test_the_run_id_of_every_optimizer_message_is_read_without_decoding_it():
+    """The recorder drops another run's messages on the run id alone (a study's runs share
+    the topics): it is read from the bytes after the stamp, as rmw_fastrtps serialized them."""
+    for msg in (peer.make_generation("halfcheetah-snes-base-s3", 0, N, LAM),
+                peer.make_stats("halfcheetah-snes-base-s3", 4, N, LAM),
+                peer.make_policy("halfcheetah-snes-base-s3", 2, N),
+                FinalTest(run_id="halfcheetah-snes-base-s3")):
+        assert peek_run_id(serialize_message(msg)) == "halfcheetah-snes-base-s3"
+    assert peek_run_id(serialize_message(peer.make_stats("", 4, N, LAM))) == ""
+    assert peek_run_id(b"\x00\x01\x00\x00" + bytes(8) + (999).to_bytes(4, "little")) is None
+    assert peek_run_id(b"\x00\x00\x00\x00" + bytes(40)) is None  # big-endian: decode it
+
+
+def test_another_runs_message_is_dropped_before_it_is_decoded(tmp_path):
+    """Its run id is enough: the rest of the message (cut off here) is never read."""
+    clock = Clock()
+    rec = Recording(tmp_path, run_id="r1")
+    feed_generation(rec, clock, 0)
+    foreign = serialize_message(peer.make_generation("r2", 0, N, LAM))
+    rec.feed(GENERATION, foreign[:40], clock())
+    assert rec.ignored == 1
+    rec.close()
+    assert read_run(tmp_path / "r1").generations == [0]
 
 
 def test_storage_must_be_known(tmp_path):
