@@ -63,10 +63,11 @@ class RecorderLink:
                 self.log.info(f"a recorder (re)joined run {self.run_id}: re-sent the {resent} "
                               f"completed generations its bag lacks")
 
-    def _resend(self) -> int:
+    def _resend(self, on_disk: dict[int, Messages] | None = None) -> int:
         """Publish the kept generations the recorder lacks, oldest first, then the generation
-        in progress again (the latched sample evaluators join on must be the current one)."""
-        kept = {**self.outbox.entries(), **self._kept}
+        in progress again (the latched sample evaluators join on must be the current one);
+        ``on_disk``: the outbox's entries, when the caller has just read them."""
+        kept = {**(self.outbox.entries() if on_disk is None else on_disk), **self._kept}
         pending = [g for g in sorted(kept) if g > self.completed]
         for g in pending:
             for topic, data in kept[g]:
@@ -135,10 +136,11 @@ class RecorderLink:
         """On resume: re-send the checkpointed generations the recorder has not confirmed,
         before anything else; returns how many."""
         self.outbox.drop_from(next_generation)
-        if not self.outbox.generations():
+        on_disk = self.outbox.entries()
+        if not on_disk:
             return 0
         self._wait("its presence", lambda: self.heard)
-        return self._resend()
+        return self._resend(on_disk)
 
     def wait_on_disk(self, generation: int) -> bool:
         """At the end of the run: wait until the recorder has every generation up to

@@ -38,8 +38,8 @@ class Outbox:
     def put(self, batch: dict[int, Messages]) -> None:
         """Keep ``batch`` (generation -> its messages), atomically, in one file."""
         if batch:
-            data = pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
-            self.writes.submit(functools.partial(write_atomic, self._file(max(batch)), data))
+            self.writes.submit(functools.partial(write_atomic, self._file(max(batch)),
+                                                 _pickled(batch)))
 
     def entries(self) -> dict[int, Messages]:
         """Every kept generation's messages, oldest first."""
@@ -69,26 +69,36 @@ class Outbox:
         """Delete the batches ending at ``generation`` or before, and the temporary files a
         process killed mid-write left for them."""
         for path in self._files():
-            stem = path.name.split(".", 1)[0]
-            if stem.isdigit() and int(stem) <= generation:
+            last = _last_generation(path)
+            if last is not None and last <= generation:
                 path.unlink(missing_ok=True)
 
     def _drop_from(self, generation: int) -> None:
         """Delete the generations from ``generation`` on; a batch that also holds earlier ones
         keeps those."""
         for path in self._files():
-            stem = path.name.split(".", 1)[0]
-            if not stem.isdigit() or int(stem) < generation:
+            last = _last_generation(path)
+            if last is None or last < generation:
                 continue
             if path.suffix == ".pkl":
                 earlier = {g: m for g, m in _load(path).items() if g < generation}
                 if earlier:
-                    write_atomic(self._file(max(earlier)), pickle.dumps(
-                        earlier, protocol=pickle.HIGHEST_PROTOCOL))
+                    write_atomic(self._file(max(earlier)), _pickled(earlier))
             path.unlink(missing_ok=True)
 
     def _files(self) -> list[Path]:
         return list(self.path.iterdir()) if self.path.is_dir() else []
+
+
+def _pickled(batch: dict[int, Messages]) -> bytes:
+    return pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _last_generation(path: Path) -> int | None:
+    """The last generation of a batch file, or of the temporary file a killed write left for
+    it (``000000012.pkl.tmp``); None for any other file."""
+    stem = path.name.split(".", 1)[0]
+    return int(stem) if stem.isdigit() else None
 
 
 def _load(path: Path) -> dict[int, Messages]:
