@@ -212,6 +212,10 @@ class Recording:
                 topic == STATS and g in self._stats_in_piece) or (
                 topic == BEST and g in self._best_written):
             self.duplicates += 1  # re-sent by the optimizer for a recorder that missed it
+            if topic == GENERATION:  # the bag holds it: acknowledged as written (a run resumed
+                # from a checkpoint older than its bag waits for this on its first generation)
+                self.last_generation = max(g, -1 if self.last_generation is None
+                                           else self.last_generation)
             return
         self.bag.write(topic, t_ns, data)
         if topic == GENERATION:
