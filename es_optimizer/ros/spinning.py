@@ -28,7 +28,7 @@ import time
 from collections.abc import Callable, Mapping
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
+from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -42,8 +42,13 @@ from es_optimizer.run.parameters import ParameterError
 #: not valid", e.g. the controller on Ctrl-C). Python's handler raises KeyboardInterrupt
 #: wherever the main thread is; when that is Python code that rclpy's C++ runs (a message
 #: field's getter while a request is taken), pybind11 turns it into a SystemError caused by
-#: the KeyboardInterrupt. Catch these, then ask ``stopped_by_signal`` whether it was the signal.
-STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError, RCLError)
+#: the KeyboardInterrupt. A service callback that answers after the shutdown began finds its
+#: service's handle being destroyed: InvalidHandle ("cannot use Destroyable because
+#: destruction was requested"; a full-budget study's optimizer, stopped mid-run, exited 1 on it
+#: and the study counted the run failed). Catch these, then ask ``stopped_by_signal`` whether
+#: it was the signal.
+STOP_EXCEPTIONS = (KeyboardInterrupt, ExternalShutdownException, SystemError, RCLError,
+                   InvalidHandle)
 
 #: Longest single wait of spin_until, so that a condition no callback signals (the graph: a
 #: subscriber appearing) is still seen promptly.
@@ -87,13 +92,13 @@ def executor_of(node: Node) -> Executor:
 def stopped_by_signal(exc: BaseException) -> bool:
     """Whether ``exc``, or an exception it was raised from or while handling, is a stop
     signal's (seen once in 16 runs: es-evolve's SIGINT landed in ``service_take_request``).
-    An RCLError is one when rclpy's context is shut down: a failure of its own, with the
-    context up, is re-raised by the mains."""
+    An RCLError or InvalidHandle is one when rclpy's context is shut down: a failure of its
+    own, with the context up, is re-raised by the mains."""
     seen: BaseException | None = exc
     while seen is not None:
         if isinstance(seen, (KeyboardInterrupt, ExternalShutdownException)):
             return True
-        if isinstance(seen, RCLError) and not rclpy.ok():
+        if isinstance(seen, (RCLError, InvalidHandle)) and not rclpy.ok():
             return True
         seen = seen.__cause__ or seen.__context__
     return False

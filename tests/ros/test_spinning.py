@@ -9,7 +9,7 @@ import time
 
 import pytest
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
+from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
 from rclpy.executors import ExternalShutdownException
 
 from conftest import REPO, isolated_ros_env
@@ -110,5 +110,19 @@ def test_an_rcl_error_is_a_stop_only_once_the_context_is_shut_down():
     finally:
         rclpy.shutdown()
     exc = RCLError("failed to initialize wait set: the given context is not valid")
+    assert isinstance(exc, spinning.STOP_EXCEPTIONS)
+    assert spinning.stopped_by_signal(exc)
+
+
+def test_an_invalid_handle_is_a_stop_only_once_the_context_is_shut_down():
+    """A service callback answering after the shutdown began: rclpy's ``send_response`` finds
+    the service being destroyed (a study's optimizer, stopped mid-run, exited 1 on it)."""
+    message = "cannot use Destroyable because destruction was requested"
+    rclpy.init()
+    try:
+        assert not spinning.stopped_by_signal(InvalidHandle(message))
+    finally:
+        rclpy.shutdown()
+    exc = InvalidHandle(message)
     assert isinstance(exc, spinning.STOP_EXCEPTIONS)
     assert spinning.stopped_by_signal(exc)
