@@ -253,3 +253,24 @@ def test_pieces_end_at_most_once_a_piece_interval_and_nothing_waits_longer(tmp_p
     assert rec.completed == 5  # the result finalised its piece at once, with generation 5
     rec.close()
     assert_generations(read_run(bag), range(6))
+
+
+def test_a_resumed_run_re_sending_what_the_bag_holds_is_acknowledged(tmp_path):
+    """A run resumed from a checkpoint older than its bag (``checkpoint_interval_s``) publishes
+    again generations the reopened bag already holds, and waits for its first one to be
+    acknowledged: the duplicate must count as received, write nothing, and let the run go on."""
+    clock = Clock()
+    first = Recording(tmp_path, run_id="r1")
+    for g in range(5):
+        feed_generation(first, clock, g)
+    first.close()
+    reopened = Recording(tmp_path, run_id="r1")
+    assert reopened.completed == 4 and reopened.last_generation is None
+    feed(reopened, clock, GENERATION, peer.make_generation("r1", 2, N, LAM))  # checkpoint: 1
+    assert reopened.last_generation == 2  # what the resumed optimizer waits for
+    assert reopened.duplicates == 1
+    for g in range(3, 7):
+        feed_generation(reopened, clock, g)
+    reopened.close()
+    assert reopened.last_generation == 6 and reopened.completed == 6
+    assert_generations(read_run(tmp_path / "r1/bag"), range(7))
