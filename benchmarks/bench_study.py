@@ -9,19 +9,25 @@ nodes run, pinned to one core), side by side in one invocation:
 - (a) every run of the study in this process, one after another, on one core;
 - (b) the same study through ``es-experiment --parallel P --evaluators E`` (real optimizer,
   evaluator and recorder processes, real DDS on localhost, real bags), while a sampler reads
-  the CPU time of its optimizer and recorder processes from /proc.
+  the CPU time of its optimizer and recorder processes from /proc;
+- (c) the same study through ``es-experiment --parallel P --in-process`` (no evaluator pool:
+  each run's optimizer evaluates its own candidates, a run per core, with its recorder);
+- (d) the machine's own ceiling: (a)'s loop in P processes at once, each pinned to a core
+  and taking every P-th run, no ROS at all (on a VM whose vCPUs share physical cores, or
+  under a neighbour's load, two cores give less than twice one).
 
-It prints (a)'s and (b)'s env-steps/s and their ratio (issue target: ≥ 1.6 on two cores), the
+It prints each one's env-steps/s and its ratio to (a) (issue target: ≥ 1.6 on two cores), the
 optimizer's and the recorder's CPU per generation, and whether every run gave the same
-fitness in both (it must). No assertion on time: the machine is shared and noisy.
+fitness in all (it must). No assertion on time: the machine is shared and noisy.
 
     .venv/bin/python benchmarks/bench_study.py [--runs 4] [--steps 20000000] [--parallel 2]
-        [--evaluators 2] [--algorithm openai_es]
+        [--evaluators 2] [--algorithm openai_es] [--modes pool,in-process,ceiling]
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -55,10 +61,12 @@ def run_overrides(steps: int) -> dict:
     return {"total_steps": steps, "final_test_episodes": 0}
 
 
-def in_process(algorithm: str, seeds: list[int], steps: int) -> tuple[float, int, dict]:
-    """CPU seconds, env-steps and per-run fitness rows of the runs done here on one core."""
+def in_process(algorithm: str, seeds: list[int], steps: int,
+               core: int | None = None) -> tuple[float, int, dict]:
+    """CPU seconds, env-steps and per-run fitness rows of the runs done here on one core
+    (``core``; None: the lowest this process may use)."""
     cores = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {min(cores)})
+    os.sched_setaffinity(0, {min(cores) if core is None else core})
     try:
         total_s, total_steps, fitness = 0.0, 0, {}
         for seed in seeds:
@@ -71,10 +79,32 @@ def in_process(algorithm: str, seeds: list[int], steps: int) -> tuple[float, int
             total_s += time.process_time() - t0
             total_steps += run[-1].row.steps_used
             fitness[run_id(PROBLEM, algorithm, "base", seed)] = [
-                (float(g.fitness.max()), float(g.fitness.mean())) for g in run]
+                (float(g.fitness.max()), float(g.fitness.mean()), g.row.steps_used)
+                for g in run]
         return total_s, total_steps, fitness
     finally:
         os.sched_setaffinity(0, cores)
+
+
+def _ceiling_worker(args: tuple[str, list[int], int, int]) -> tuple[int, dict]:
+    _, _, fitness = in_process(*args)
+    return sum(rows[-1][2] for rows in fitness.values()), fitness
+
+
+def ceiling(algorithm: str, seeds: list[int], steps: int,
+            parallel: int) -> tuple[float, int, dict]:
+    """Wall seconds, env-steps and fitness rows of (a)'s loop in ``parallel`` processes at
+    once, one per core, each taking every ``parallel``-th run."""
+    cores = sorted(os.sched_getaffinity(0))
+    shares = [(algorithm, seeds[i::parallel], steps, cores[i % len(cores)])
+              for i in range(parallel) if seeds[i::parallel]]
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("spawn").Pool(len(shares)) as pool:
+        parts = pool.map(_ceiling_worker, shares)
+    wall = time.perf_counter() - t0
+    fitness = {name: [row[:2] for row in rows]
+               for _, part in parts for name, rows in part.items()}
+    return wall, sum(steps for steps, _ in parts), fitness
 
 
 class CpuSampler(threading.Thread):
@@ -111,8 +141,9 @@ class CpuSampler(threading.Thread):
 
 
 def study(algorithm: str, seeds: list[int], steps: int, parallel: int,
-          evaluators: int) -> tuple[float, int, int, dict, CpuSampler]:
-    """Wall seconds, env-steps, generations and fitness rows of the same runs as a study."""
+          pool: list[str]) -> tuple[float, int, int, dict, CpuSampler]:
+    """Wall seconds, env-steps, generations and fitness rows of the same runs as a study
+    (``pool``: es-experiment's evaluator arguments)."""
     root = Path(tempfile.mkdtemp(prefix="bench_study_"))
     spec = {"name": "bench", "problems": {PROBLEM: {"params": str(PARAMS),
                                                     "overrides": run_overrides(steps)}},
@@ -121,7 +152,7 @@ def study(algorithm: str, seeds: list[int], steps: int, parallel: int,
     t0 = time.perf_counter()
     experiment = subprocess.Popen(
         [str(REPO / ".venv/bin/es-experiment"), str(root / "bench.yaml"), "--studies-dir",
-         str(root), "--parallel", str(parallel), "--evaluators", str(evaluators)], cwd=REPO,
+         str(root), "--parallel", str(parallel), *pool], cwd=REPO,
         stdout=subprocess.DEVNULL, start_new_session=True)
     sampler = CpuSampler(experiment.pid)
     sampler.start()
@@ -148,21 +179,42 @@ def main() -> None:
     parser.add_argument("--parallel", type=int, default=2)
     parser.add_argument("--evaluators", type=int, default=2)
     parser.add_argument("--algorithm", default="openai_es")
+    parser.add_argument("--modes", default="pool,in-process,ceiling",
+                        help="what to time against one core, comma-separated: pool "
+                        "(--evaluators E), in-process (--in-process), ceiling (no ROS)")
     args = parser.parse_args()
+    pools = {"pool": ["--evaluators", str(args.evaluators)], "in-process": ["--in-process"]}
+    modes = args.modes.split(",")
+    unknown = [m for m in modes if m not in (*pools, "ceiling")]
+    if unknown:
+        parser.error(f"--modes {args.modes!r}: unknown {unknown}; expected pool, in-process, "
+                     f"ceiling")
     seeds = list(range(1, args.runs + 1))
     base_s, base_steps, base_fitness = in_process(args.algorithm, seeds, args.steps)
-    wall, steps, generations, fitness, cpu = study(args.algorithm, seeds, args.steps,
-                                                   args.parallel, args.evaluators)
-    base_rate, rate = base_steps / base_s, steps / wall
+    base_fitness = {name: [row[:2] for row in rows] for name, rows in base_fitness.items()}
+    base_rate = base_steps / base_s
     print(f"{args.runs} double-pole runs ({args.algorithm}, paper protocol, {args.steps:.0e} "
-          f"steps each, no final test); identical fitness in both: {fitness == base_fitness}")
+          f"steps each, no final test)")
     print(f"one process, one core : {base_s:8.1f} CPU s  ({base_rate:10.0f} env-steps/s)")
-    print(f"es-experiment --parallel {args.parallel} --evaluators {args.evaluators}: "
-          f"{wall:8.1f} s wall ({rate:10.0f} env-steps/s)")
-    print(f"ratio                 : {rate / base_rate:8.2f}  (target >= 1.6 on 2 cores)")
-    for role in ROLES:
-        print(f"{role} CPU per generation: {1000 * cpu.total(role) / generations:6.2f} ms "
-              f"({cpu.total(role):.1f} s over {generations} generations, start-up included)")
+    for mode in modes:
+        if mode == "ceiling":
+            wall, steps, fitness = ceiling(args.algorithm, seeds, args.steps, args.parallel)
+            print(f"the same loop, {args.parallel} processes at once (no ROS): {wall:8.1f} s "
+                  f"wall ({steps / wall:10.0f} env-steps/s); ratio "
+                  f"{steps / wall / base_rate:5.2f}: the machine's ceiling; fitness identical: "
+                  f"{fitness == base_fitness}")
+            continue
+        wall, steps, generations, fitness, cpu = study(args.algorithm, seeds, args.steps,
+                                                       args.parallel, pools[mode])
+        rate = steps / wall
+        print(f"es-experiment --parallel {args.parallel} {' '.join(pools[mode])}: "
+              f"{wall:8.1f} s wall ({rate:10.0f} env-steps/s); ratio {rate / base_rate:5.2f} "
+              f"(target >= 1.6 on 2 cores); fitness identical to one process: "
+              f"{fitness == base_fitness}")
+        for role in ROLES:
+            print(f"    {role} CPU per generation: {1000 * cpu.total(role) / generations:6.2f}"
+                  f" ms ({cpu.total(role):.1f} s over {generations} generations, start-up "
+                  f"included)")
 
 
 if __name__ == "__main__":

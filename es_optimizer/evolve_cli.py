@@ -1,7 +1,9 @@
-"""``es-evolve params/X.yaml [--evaluators N] [name:=value ...]``: one evolution on this machine.
+"""``es-evolve params/X.yaml [--evaluators N | --in-process] [name:=value ...]``: one evolution
+on this machine.
 
 Starts the recorder, N evaluator processes of the task's simulator family (default: one per
-core) and the optimizer, each a real ROS 2 node in its own process, on a DDS domain of their
+core; none with ``--in-process``, where the optimizer evaluates every candidate itself) and
+the optimizer, each a real ROS 2 node in its own process, on a DDS domain of their
 own with discovery kept on localhost (``--network`` opts out, for evaluators on other
 machines). Shows the optimizer's progress, stops every process at the end and leaves
 ``runs/<run_id>/`` with the bag, the checkpoint, the best policy and ``learning_curve.png``.
@@ -192,11 +194,13 @@ def catch_stop_signals() -> None:
         signal.signal(signum, _on_stop_signal)
 
 
-def resume_hint(params: Path, overrides: list[str], run_id: str) -> str:
-    """The command that continues this run: the same params file and overrides (a resumed run
-    refuses changed settings), with run_id and resume:=true."""
+def resume_hint(params: Path, overrides: list[str], run_id: str,
+                in_process: bool = False) -> str:
+    """The command that continues this run: the same params file, overrides (a resumed run
+    refuses changed settings) and ``--in-process``, with run_id and resume:=true."""
     kept = [item for item in overrides if item.split(":=", 1)[0] not in ("run_id", "resume")]
-    return shlex.join(["es-evolve", str(params), *kept, f"run_id:={run_id}", "resume:=true"])
+    return shlex.join(["es-evolve", str(params), *(["--in-process"] if in_process else []),
+                       *kept, f"run_id:={run_id}", "resume:=true"])
 
 
 def describe_exit(code: int) -> str:
@@ -314,8 +318,11 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="es-evolve", description=__doc__.split("\n\n")[0])
     parser.add_argument("params", type=Path, help="ROS 2 params file, e.g. params/ant.yaml")
     parser.add_argument("overrides", nargs="*", help="name:=value parameter overrides")
-    parser.add_argument("--evaluators", type=int, default=os.cpu_count() or 1,
+    parser.add_argument("--evaluators", type=int, default=None,
                         help="evaluator processes to start (default: one per core)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="start no evaluators: the optimizer evaluates every candidate in "
+                        "its own process (evaluate_in_process:=true; cheap episodes)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                         help="rosbag2 storage of the recorder (default mcap)")
     parser.add_argument("--no-recorder", action="store_true", help="do not record a bag")
@@ -346,6 +353,11 @@ def main(argv: list[str] | None = None) -> int:
     use_own_ros("es-evolve")
     parser = make_parser()
     args = parser.parse_intermixed_args(argv)
+    if args.in_process and args.evaluators is not None:
+        parser.error(f"--in-process starts no evaluators; --evaluators {args.evaluators} "
+                     f"cannot go with it")
+    if args.evaluators is None:
+        args.evaluators = 0 if args.in_process else os.cpu_count() or 1
     if args.evaluators < 0:
         parser.error(f"--evaluators must be >= 0, got {args.evaluators}")
     if not args.params.is_file():
@@ -355,6 +367,8 @@ def main(argv: list[str] | None = None) -> int:
 
     params = read_params(args.params)
     overrides = parse_overrides(args.overrides)
+    if args.in_process:
+        overrides["evaluate_in_process"] = "true"
     task = overrides.get("task", params.get("task", ""))
     try:
         family = es_tasks.family_of(str(task))
@@ -372,7 +386,7 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = runs_dir / run_id
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    hint = resume_hint(args.params, args.overrides, run_id)
+    hint = resume_hint(args.params, args.overrides, run_id, args.in_process)
     env = run_environment(args.network)
     clean_shared_memory("es-evolve")
     print(f"es-evolve: run {run_id} ({task}, family {family}) on ROS_DOMAIN_ID "

@@ -6,7 +6,10 @@ per simulator family the runs need (``--evaluators`` each, default one per core)
 domain: the evaluators serve whichever run has candidates waiting, and a run's results do not
 depend on which others share the pool. The next run starts when one is about to end
 (:data:`EARLY_START_S`), so that its start-up does not leave the pool idle. Everything lands
-in ``studies/<name>/runs/<run_id>/``.
+in ``studies/<name>/runs/<run_id>/``. With ``--in-process`` there is no pool: each run's
+optimizer evaluates its own candidates (``evaluate_in_process``), a run per core as the
+authors ran them, for tasks whose episodes are cheaper than the messages that carry them (the
+long double pole); the results are the same.
 
 Run again after an interruption (Ctrl-C, or SIGKILL of this process: its children follow it)
 and it skips the finished runs and resumes the interrupted ones from their checkpoints — except
@@ -106,10 +109,12 @@ def resumable(spec: RunSpec) -> bool:
     return spec.overrides.get("algorithm", spec.algorithm) not in NOT_RESUMABLE
 
 
-def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str]) -> Running:
-    """Start ``spec``'s recorder and optimizer: a new run, or the interrupted one resumed
-    from its checkpoint, or — for an algorithm that cannot resume — the interrupted one
-    started again from nothing (its partial directory would hold a second run's bag)."""
+def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str],
+              in_process: bool = False) -> Running:
+    """Start ``spec``'s recorder and optimizer (evaluating its own candidates where
+    ``in_process``): a new run, or the interrupted one resumed from its checkpoint, or — for an
+    algorithm that cannot resume — the interrupted one started again from nothing (its partial
+    directory would hold a second run's bag)."""
     run_dir = runs_dir / spec.run_id
     resume = run_state(run_dir) == "partial"
     if resume and not resumable(spec):
@@ -125,6 +130,8 @@ def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str]) -> Running:
     ros_args = ["--params-file", str(spec.params_file)]
     values = {**spec.overrides, "run_id": spec.run_id, "runs_dir": str(runs_dir),
               "wait_for_recorder": True, "resume": resume, "log_interval_s": 5.0}
+    if in_process:
+        values["evaluate_in_process"] = True
     for name, value in values.items():
         ros_args += parameter_override(name, value)
     log = logs / "optimizer.log"
@@ -163,7 +170,10 @@ def start_pools(families: set[str], count: int, env: dict[str, str],
 
 def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
             evaluators: int, network: bool, log_interval_s: float = 10.0,
-            status_interval_s: float = STATUS_INTERVAL_S) -> int:
+            status_interval_s: float = STATUS_INTERVAL_S, in_process: bool = False) -> int:
+    """Run ``runs`` (``evaluators`` per family in one pool, or none: ``in_process``), at most
+    ``parallel`` at once; the exit code: 0 when every run finished, 1 when one failed, 130 on
+    Ctrl-C."""
     runs_dir = study_dir / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     todo = [r for r in runs if run_state(runs_dir / r.run_id) != "done"]
@@ -177,9 +187,11 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     env = run_environment(network)
     clean_shared_memory("es-experiment")
     families = {family_of_params(r.params_file) for r in todo}
-    pool = start_pools(families, evaluators, env, study_dir / "logs")
-    print(f"es-experiment: {evaluators} evaluator(s) per family {sorted(families)} on "
-          f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}; logs in {study_dir / 'logs'}", flush=True)
+    pool = [] if in_process else start_pools(families, evaluators, env, study_dir / "logs")
+    served = ("each run evaluates in its own optimizer (--in-process)" if in_process else
+              f"{evaluators} evaluator(s) per family {sorted(families)}")
+    print(f"es-experiment: {served} on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}; logs in "
+          f"{study_dir / 'logs'}", flush=True)
     pending, running, failed, done = list(todo), [], [], len(runs) - len(todo)
     ending: list[Ending] = []  # optimizer exited, recorder finishing its bag
     t0, last = time.monotonic(), -1e9
@@ -190,7 +202,7 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
             changed = False
             now = time.monotonic()
             while pending and sum(not ending_soon(r, now) for r in running) < parallel:
-                running.append(start_run(pending.pop(0), runs_dir, env))
+                running.append(start_run(pending.pop(0), runs_dir, env, in_process))
                 changed = True
             time.sleep(POLL_S)
             for run in list(running):
@@ -314,8 +326,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="runs at once (default: one per core); the next run starts "
                         f"when one is expected to end within {EARLY_START_S:g} s, so that "
                         "its start-up overlaps that end")
-    parser.add_argument("--evaluators", type=int, default=os.cpu_count() or 1,
+    parser.add_argument("--evaluators", type=int, default=None,
                         help="evaluator processes per simulator family (default: one per core)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="no evaluator processes: each run's optimizer evaluates its own "
+                        "candidates, one run per core (cheap episodes: the double pole)")
     parser.add_argument("--shard", type=parse_shard, default=(1, 1), help="i/k: this machine "
                         "runs every k-th run starting at the i-th")
     parser.add_argument("--studies-dir", type=Path, default=Path("studies"),
@@ -327,9 +342,16 @@ def main(argv: list[str] | None = None) -> int:
                         f" (default {STATUS_INTERVAL_S:g}; also rewritten as runs start and end)")
     parser.add_argument("--dry-run", action="store_true", help="list the runs and their state")
     args = parser.parse_args(argv)
-    for name in ("parallel", "evaluators"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.in_process and args.evaluators is not None:
+        parser.error(f"--in-process starts no evaluators; --evaluators {args.evaluators} "
+                     f"cannot go with it")
+    if args.evaluators is None:
+        args.evaluators = 0 if args.in_process else os.cpu_count() or 1
+    if args.parallel < 1:
+        parser.error(f"--parallel must be >= 1, got {args.parallel}")
+    if args.evaluators < 1 and not args.in_process:
+        parser.error(f"--evaluators must be >= 1, got {args.evaluators} (--in-process: "
+                     f"none, each run evaluates its own candidates)")
     if not args.status_interval > 0:
         parser.error(f"--status-interval must be > 0 seconds, got {args.status_interval}")
     if args.seeds is not None and args.seeds < 1:
@@ -350,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop the children as on Ctrl-C
     return execute(study, runs, study_dir, args.parallel, args.evaluators, args.network,
-                   status_interval_s=args.status_interval)
+                   status_interval_s=args.status_interval, in_process=args.in_process)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ from es_interfaces.msg import EvaluatorStatus
 from es_interfaces.srv import RequestWork, SubmitResults
 from es_optimizer.dispatch.driver import EvolutionDriver, PostEvaluation, RunDriver
 from es_optimizer.dispatch.generation import RunAborted
+from es_optimizer.dispatch.here import evaluate_generation, judge_here
 from es_optimizer.ppo.options import ALGORITHM as PPO
 from es_optimizer.ros import dds, names, spinning
 from es_optimizer.ros.gate import RequestGate
@@ -53,6 +54,7 @@ from es_optimizer.run.post_eval import (
     EpisodeResults,
     Unanswered,
     final_test_conditions,
+    final_test_here,
     final_test_record,
 )
 from es_optimizer.run.progress import ProgressLog
@@ -103,9 +105,13 @@ class OptimizerNode(BoundedNode):
                             self.on_request_work, qos_profile=SERVICE)
         self.create_service(SubmitResults, names.submit_results_service(run_id),
                             self.on_submit_results, qos_profile=SERVICE)
-        self.create_subscription(EvaluatorStatus, names.EVALUATOR_STATUS, self.on_status,
-                                 HEARTBEAT)
         log(self.progress.banner(self.driver.run.num_params, self.run_dir.path))
+        if config.evaluate_in_process:  # evaluators that ask are told the run needs none
+            self.leases.finished = True
+            log("evaluating in this process (evaluate_in_process): no evaluator node is used")
+        else:
+            self.create_subscription(EvaluatorStatus, names.EVALUATOR_STATUS, self.on_status,
+                                     HEARTBEAT)
 
     # --- callbacks: each message passes the gate once -------------------------------------
 
@@ -144,6 +150,26 @@ class OptimizerNode(BoundedNode):
             self.posts.append(None if post is None else self.spread(post))
         while self.posts:
             self.keep_going()
+
+    def evolve_here(self) -> None:
+        """Every generation evaluated in this process (``evaluate_in_process``): publish it,
+        evaluate it, conclude and judge it, publish what it leaves; between generations, the
+        callbacks that came (the recorder's acknowledgements) without waiting."""
+        driver = self.driver
+        while not driver.over:
+            work = driver.next_work(time.monotonic())
+            if work is None:
+                raise RuntimeError("nothing is in flight, yet no generation was planned")
+            self.out.generation(work)
+            if driver.current is not None:  # PPO: its update runs in a worker of its own
+                evaluate_generation(driver.current, self.task)
+            while not driver.evaluated() or self.out.holds(work.generation):
+                self.spin_for(0.05)
+            driver.conclude(time.monotonic())
+            post = driver.post_evaluation()
+            self.finish_generation(None if post is None
+                                   else judge_here(post, self.task, self.config.policy))
+            self.spin_for(0.0)
 
     def keep_going(self) -> None:
         """One turn: callbacks, lease expiry, post-evaluation chunks, and the generations
@@ -196,7 +222,11 @@ class OptimizerNode(BoundedNode):
             if resent:
                 self.get_logger().info(f"re-sent {resent} checkpointed generations that the "
                                        f"recorder had not confirmed on disk")
-        self.evolve()
+        here = self.config.evaluate_in_process
+        if here:
+            self.evolve_here()
+        else:
+            self.evolve()
         self.run_dir.writes.flush()  # the last checkpoint and best policy, before the test
         self.leases.finished = True  # evaluators get no more leases, but still answer ~/evaluate
         self.progress.finished(state, self.run_dir.path, time.monotonic())
@@ -204,21 +234,24 @@ class OptimizerNode(BoundedNode):
             self.final_test()
         if recorder is not None and state.generation > 0:
             recorder.wait_on_disk(state.generation - 1)
-        end = time.monotonic() + 1.0  # let evaluators learn that the run is over
+        end = time.monotonic() + (0.0 if here else 1.0)  # let evaluators learn the run is over
         while time.monotonic() < end:
             self.spin_for(0.05)
 
     def final_test(self) -> None:
         """Re-test the best policy on fresh episodes; publish and keep it as the run's result."""
         best = self.driver.run.best
-        conditions = final_test_conditions(self.config, best.normaliser)
-        evaluation = self.spread(PostEvaluation(conditions, best.genome))
-        while not evaluation.complete:
-            self.move_on(evaluation, evaluation.schedule.busy)
-            self.progress.waiting(bool(self.roster.alive()), time.monotonic())
-            self.spin_for(0.05)
-        test = final_test_record(best, self.config.protocol, conditions, evaluation.result(),
-                                 time.time())
+        if self.config.evaluate_in_process:
+            test = final_test_here(self.config, self.task, best)
+        else:
+            conditions = final_test_conditions(self.config, best.normaliser)
+            evaluation = self.spread(PostEvaluation(conditions, best.genome))
+            while not evaluation.complete:
+                self.move_on(evaluation, evaluation.schedule.busy)
+                self.progress.waiting(bool(self.roster.alive()), time.monotonic())
+                self.spin_for(0.05)
+            test = final_test_record(best, self.config.protocol, conditions,
+                                     evaluation.result(), time.time())
         self.out.final_test(test)
         self.progress.final_test(test)
 

@@ -73,6 +73,11 @@ PARAMETERS: list[ParamSpec] = [
               "seconds (0: after every generation), and always after the run's last "
               "generation; a run resumed after a crash redoes the generations since, with the "
               "same results (docs/speed.md)"),
+    ParamSpec("evaluate_in_process", False, "evaluate every candidate, post-evaluation and "
+              "the final test in the optimizer's own process and lease nothing to evaluator "
+              "nodes: for episodes so cheap that messages cost more than they carry (the long "
+              "double pole: es-experiment --in-process runs one run per core); same results "
+              "(docs/speed.md)"),
 ]
 
 #: Most generations in flight: each holds a copy of the algorithm's state for its checkpoint.
@@ -133,6 +138,7 @@ class RunConfig:
     sigma: float | None = None
     pipeline_depth: int = 1
     checkpoint_interval_s: float = 1.0
+    evaluate_in_process: bool = False
     centre_after_update: bool = False
     post_eval_feeds_normaliser: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
@@ -272,6 +278,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         sigma=values.get("sigma"),
         pipeline_depth=int(values["pipeline_depth"]),
         checkpoint_interval_s=float(values["checkpoint_interval_s"]),
+        evaluate_in_process=bool(values["evaluate_in_process"]),
         centre_after_update=bool(unset_or("centre_after_update", chosen.centre_after_update)),
         post_eval_feeds_normaliser=bool(unset_or("post_eval_feeds_normaliser",
                                                  chosen.post_eval_feeds_normaliser)),

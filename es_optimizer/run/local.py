@@ -16,7 +16,7 @@ import numpy as np
 from es_optimizer.evaluation import evaluate
 from es_optimizer.run.config import RunConfig
 from es_optimizer.run.evolution import Evolution
-from es_optimizer.run.post_eval import EpisodeResults, post_eval_conditions
+from es_optimizer.run.post_eval import evaluate_genome, post_eval_conditions
 from es_optimizer.run.records import StatsRow
 from es_optimizer.run.work import work_of
 from es_tasks.base import Task
@@ -56,14 +56,12 @@ def evolve_locally(config: RunConfig, task: Task,
         champion = evolution.conclude(plan, results)
         if evolution.centre_after_update:
             genome, conditions = evolution.centre_evaluation(plan)
-            centre = EpisodeResults.of_batch(task.evaluate(genome[None], config.policy,
-                                                           conditions))
+            centre = evaluate_genome(task, config.policy, genome, conditions)
             champion = evolution.settle_centre(plan, champion, genome, centre)
         post = None
         if config.post_eval_episodes:
             conditions = post_eval_conditions(config, plan.generation, plan.normaliser)
-            post = EpisodeResults.of_batch(
-                task.evaluate(champion.genome[None], config.policy, conditions))
+            post = evaluate_genome(task, config.policy, champion.genome, conditions)
         evolution.keep_best(plan, results, champion, post)
         wall = time.perf_counter() - t0
         row = evolution.stats_row(plan, results, champion, post, wall_s=wall,

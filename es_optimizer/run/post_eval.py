@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -255,10 +256,19 @@ def final_test_record(best: BestPolicy, protocol: str, conditions: EvalCondition
         abs_weight_mean=summary["abs_mean"], num_params=summary["length"], stamp=stamp)
 
 
+def evaluate_genome(task: Task, policy: dict[str, Any], genome: np.ndarray,
+                    conditions: EvalConditions) -> EpisodeResults:
+    """``genome`` on the episodes of ``conditions``, evaluated in this process in one piece:
+    what an evaluator's ~/evaluate answers for the same episodes, chunk by chunk."""
+    started = time.perf_counter()
+    result = task.evaluate(genome[None], policy, conditions)
+    return EpisodeResults.of_batch(result, seconds=time.perf_counter() - started)
+
+
 def final_test_here(config: RunConfig, task: Task, best: BestPolicy,
                     episodes: int | None = None) -> FinalTest:
-    """The final test of ``best`` run in this process (the in-process run, ``es-test``)."""
+    """The final test of ``best`` run in this process (the in-process run, ``es-test``, an
+    optimizer that evaluates in its own process)."""
     conditions = final_test_conditions(config, best.normaliser, episodes)
-    result = EpisodeResults.of_batch(task.evaluate(best.genome[None], best.policy_spec,
-                                                   conditions))
+    result = evaluate_genome(task, best.policy_spec, best.genome, conditions)
     return final_test_record(best, config.protocol, conditions, result, time.time())

@@ -34,6 +34,25 @@ def test_short_run_leaves_a_complete_run_directory(tmp_path):
     assert (run / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_in_process_runs_without_evaluators_and_says_so(tmp_path):
+    runs = tmp_path / "runs"
+    result = subprocess.run(
+        [ES_EVOLVE, "params/double_pole.yaml", "--in-process", *SMALL, "max_generations:=3",
+         f"runs_dir:={runs}", "run_id:=here"],
+        cwd=REPO, env=isolated_ros_env(), capture_output=True, text=True, timeout=300)
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output
+    assert "0 evaluator(s)" in output and "evaluating in this process" in output
+    assert "finished here: 3 generations" in output and "heard from at most" not in output
+    assert (runs / "here/learning_curve.png").is_file()
+    assert not list((runs / "here/logs").glob("evaluator_*"))
+    both = subprocess.run([ES_EVOLVE, "params/double_pole.yaml", "--in-process",
+                           "--evaluators", "2"], cwd=REPO, env=isolated_ros_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert both.returncode == 2
+    assert "--in-process starts no evaluators; --evaluators 2 cannot go with it" in both.stderr
+
+
 def test_ctrl_c_leaves_a_resumable_run(tmp_path):
     runs = tmp_path / "runs"
     env = isolated_ros_env()

@@ -25,9 +25,10 @@ TINY = double_pole_study("tiny", seeds=2, total_steps=4000, final_test_episodes=
 RUNS = [f"double_pole-{a}-base-s{s}" for s in (1, 2) for a in ("openai_es", "snes")]
 
 
-def experiment(study, out, *args, timeout: float = 240.0) -> subprocess.CompletedProcess:
+def experiment(study, out, *args, timeout: float = 240.0,
+               pool: tuple[str, ...] = ("--evaluators", "2")) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "es_optimizer.experiment_cli", str(study),
-                           "--studies-dir", str(out), "--evaluators", "2", *args],
+                           "--studies-dir", str(out), *pool, *args],
                           capture_output=True, text=True, cwd=REPO, env=isolated_ros_env(),
                           timeout=timeout)
 
@@ -65,6 +66,21 @@ def test_two_runs_at_once_on_one_pool_equal_the_runs_made_alone(study, one_at_a_
     assert_same_runs(tmp_path / "tiny", one_at_a_time)
     again = experiment(study, tmp_path, "--parallel", "2")
     assert "4 already done, 0 to run" in again.stdout
+
+
+def test_runs_evaluated_in_their_own_optimizers_equal_the_runs_served_by_a_pool(
+        study, one_at_a_time, tmp_path):
+    """--in-process: no evaluator pool, a run per core, each optimizer evaluating its own
+    candidates; every run is the one the pool gave."""
+    result = experiment(study, tmp_path, "--parallel", "2", pool=("--in-process",))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "each run evaluates in its own optimizer" in result.stdout
+    assert "4/4 runs done" in result.stdout
+    assert not list((tmp_path / "tiny" / "logs").glob("*evaluator*"))
+    assert_same_runs(tmp_path / "tiny", one_at_a_time)
+    both = experiment(study, tmp_path, "--dry-run", pool=("--in-process", "--evaluators", "2"))
+    assert both.returncode == 2
+    assert "--in-process starts no evaluators; --evaluators 2 cannot go with it" in both.stderr
 
 
 def test_sigkill_then_resume_finishes_without_redoing_finished_runs(study, one_at_a_time,

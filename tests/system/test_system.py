@@ -123,6 +123,42 @@ def test_optimizer_killed_and_resumed(tmp_path, reference):
     assert_same_run(read_run(system.runs / "resume/bag"), reference)
 
 
+def test_a_run_evaluated_in_its_own_optimizer_is_the_same_run(tmp_path, reference):
+    """evaluate_in_process: no evaluator node, the same generations, best policy and final
+    test; an evaluator that asks for work is told the run needs none."""
+    system = System(tmp_path, isolated_ros_env())
+    params = system.params(**RECORDED_RUN, run_id="here", evaluate_in_process=True)
+    try:
+        system.recorder()
+        opt = system.optimizer(params)
+        system.wait_for(opt, "evaluating in this process")
+        assert system.finish(opt) == 0, system.log(opt)
+        assert "waiting for evaluators" not in system.log(opt)
+    finally:
+        system.stop_all()
+    run = read_run(system.runs / "here/bag")
+    assert_same_run(run, reference)
+    assert [row.evaluators_alive for row in run.rows] == [0] * len(GENERATIONS)
+
+
+def test_a_run_evaluated_in_its_optimizer_resumes_exactly_after_sigkill(tmp_path, reference):
+    """SIGKILLed mid-run with checkpoints a second apart, resumed with the recorder still
+    recording: the generations since the checkpoint are done again and the bag is the run's."""
+    system = System(tmp_path, isolated_ros_env())
+    params = system.params(**RECORDED_RUN, run_id="here_resume", evaluate_in_process=True)
+    try:
+        system.recorder()
+        first = system.optimizer(params, name="optimizer_first")
+        system.wait_for(first, "gen     2")
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+        second = system.optimizer(params, "resume:=true", name="optimizer_second")
+        assert system.finish(second) == 0, system.log(second)
+    finally:
+        system.stop_all()
+    assert_same_run(read_run(system.runs / "here_resume/bag"), reference)
+
+
 def test_first_generation_waits_for_the_runs_own_recorder(tmp_path, reference):
     """Another run's recorder listens on the same topics, but only this run's recorder may
     release generation 0: started late, it still records generation 0's centre."""
@@ -519,23 +555,27 @@ def test_evaluator_of_another_family_is_told_why(tmp_path, ros_env):
         system.stop_all()
 
 
+@pytest.mark.parametrize("here", [False, True], ids=["evaluators", "evaluate_in_process"])
 @pytest.mark.parametrize("extra", [
     {"task": "mujoco/HalfCheetah", "popsize": 6, "episodes": 1, "max_steps": 40,
      "post_eval_episodes": 3, "max_generations": 3, "obs_sample_probability": 1.0},
     {"max_generations": 3},  # the double pole: its centre evaluated after the update
 ], ids=["mujoco", "double_pole"])
-def test_nodes_reproduce_the_in_process_run(tmp_path, extra):
+def test_nodes_reproduce_the_in_process_run(tmp_path, extra, here):
     """Action noise, the normaliser fed by the post-evaluations too, seeded candidates and each
     candidate's own episodes (the authors' protocol on MuJoCo; here every post-evaluation
     episode is sampled, split over the two evaluators), and the centre evaluated after the
     update before the champion's post-evaluation (theirs on the double pole), cross the wire
     without losing a bit: two evaluators give exactly the numbers of the same run done in one
-    process."""
+    process, and so does the optimizer node evaluating in its own process."""
     import es_tasks
     from es_optimizer.run.config import PARAMETERS, resolve
     from es_optimizer.run.local import evolve_locally
 
-    run = read_run(run_short(tmp_path, isolated_ros_env(), "local", evaluators=2, **extra))
+    if here:
+        extra = {**extra, "evaluate_in_process": True}
+    run = read_run(run_short(tmp_path, isolated_ros_env(), "local", evaluators=0 if here else 2,
+                             **extra))
     values = {spec.name: spec.default for spec in PARAMETERS}
     values.update(yaml.safe_load(yaml.safe_dump({**SHORT_RUN, **extra})))
     task = es_tasks.make(values["task"])
