@@ -3,7 +3,11 @@
 For a params file (default: HalfCheetah, popsize 40) it runs G generations twice:
   (a) in one process pinned to one core: Evolution.plan → evaluate every candidate →
       conclude → post-evaluate, the very code the nodes run, without any middleware;
-  (b) an optimizer node and N evaluator nodes (separate processes, real DDS, localhost).
+  (b) an optimizer node and N evaluator nodes (separate processes, real DDS, localhost),
+      or, with ``--in-process``, an optimizer node evaluating in its own process
+      (``evaluate_in_process``) and no evaluator: then the wall time of a generation outside
+      its evaluation, measured in the node itself, is what the node adds to the loop
+      (publications, statistics, files).
 It prints the speed-up (a)/(b) over the generations after the first two (warm-up: JIT
 caches, noise tables, simulator start-up), the share of (b)'s wall time not spent inside
 evaluation, 1 − Σ eval_seconds / (N · Σ wall), and the CPU the optimizer and the recorder
@@ -13,7 +17,7 @@ stamps: start-up left out). Both runs must give the same fitness
 machine is shared and noisy.
 
     .venv/bin/python benchmarks/bench_system.py [--params params/halfcheetah.yaml]
-        [--generations 11] [--evaluators 2] [overrides name:=value ...]
+        [--generations 11] [--evaluators 2 | --in-process] [overrides name:=value ...]
 """
 
 from __future__ import annotations
@@ -113,9 +117,13 @@ def main() -> None:
     parser.add_argument("--params", type=Path, default=REPO / "params/halfcheetah.yaml")
     parser.add_argument("--generations", type=int, default=11)
     parser.add_argument("--evaluators", type=int, default=2)
+    parser.add_argument("--in-process", action="store_true",
+                        help="no evaluator nodes: the optimizer evaluates in its own process")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_intermixed_args()
     overrides = parse_overrides(args.overrides)
+    if args.in_process:
+        args.evaluators, overrides["evaluate_in_process"] = 0, "true"
     values = values_of(read_params(args.params), overrides)
     family = family_of(values["task"])
 
@@ -132,11 +140,18 @@ def main() -> None:
           f"{args.generations - WARM_UP} timed generations (+{WARM_UP} warm-up); identical "
           f"fitness in both runs: {same}")
     print(f"one process, one core : {base:8.3f} s  ({steps / base:10.0f} env-steps/s)")
-    print(f"{args.evaluators} evaluator nodes     : {wall:8.3f} s  ({steps / wall:10.0f} "
+    served = "optimizer in-process " if args.in_process else \
+        f"{args.evaluators} evaluator nodes     "
+    print(f"{served}: {wall:8.3f} s  ({steps / wall:10.0f} "
           f"env-steps/s, {(args.generations - WARM_UP) / wall:.2f} generations/s)")
-    print(f"speed-up              : {base / wall:8.2f}  (target >= 1.9)")
-    print(f"not in evaluation     : {100 * (1 - evals / (args.evaluators * wall)):8.1f} %"
-          f"  (target <= 5 %)")
+    print(f"speed-up              : {base / wall:8.2f}  (target >= 1.9 with 2 evaluators)")
+    if args.in_process:  # the evaluation's own time, measured in the same process
+        print(f"not in evaluation     : {100 * (1 - evals / wall):8.1f} %  "
+              f"({1000 * (wall - evals) / (args.generations - WARM_UP):.2f} ms a generation: "
+              f"what the node adds to the loop; target <= 2 ms)")
+    else:
+        print(f"not in evaluation     : {100 * (1 - evals / (args.evaluators * wall)):8.1f} %"
+              f"  (target <= 5 %)")
     timed = args.generations - WARM_UP  # from the stamp of the last warm-up generation on
     for role, trace in traces.items():
         cpu = trace.between(rows[WARM_UP - 1]["stamp"], rows[-1]["stamp"])

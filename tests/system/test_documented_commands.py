@@ -162,7 +162,7 @@ def tiny(command: str) -> str:
     words = shlex.split(command)
     given = parse_overrides([w for w in words if ":=" in w and not w.startswith("-")])
     extra = [f"{k}:={v}" for k, v in TINY.items() if k not in given or k == "max_generations"]
-    if "--evaluators" not in words:
+    if "--evaluators" not in words and "--in-process" not in words:
         extra.append("--evaluators 1")
     return f"{command} {' '.join(extra)}"
 
