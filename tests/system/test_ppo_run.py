@@ -24,11 +24,11 @@ from es_tasks.policies import make_policy, num_params
 BIN = Path(sys.prefix) / "bin"
 
 
-def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
-    runs = tmp_path / "runs"
-    env = isolated_ros_env()
+def ppo_evolve(runs: Path, env: dict[str, str], *pool: str) -> str:
+    """A two-update PPO run on PyBullet Hopper through es-evolve (``pool``: its evaluator
+    arguments); its output."""
     result = subprocess.run(
-        [str(BIN / "es-evolve"), "params/hopper_bullet.yaml", "--evaluators", "1",
+        [str(BIN / "es-evolve"), "params/hopper_bullet.yaml", *pool,
          "algorithm:=ppo", "task_options:={reward: rl}", "total_steps:=4096",
          # the standard protocol's separate nets and VecNormalize (the paper's PyBullet PPO has
          # neither; tests/unit/ppo/test_ppo.py covers it)
@@ -38,6 +38,13 @@ def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     out = result.stdout + result.stderr
     assert result.returncode == 0, out
+    return out
+
+
+def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
+    runs = tmp_path / "runs"
+    env = isolated_ros_env()
+    out = ppo_evolve(runs, env, "--evaluators", "1")
     run_dir = runs / "ppo"
     for name in ("checkpoint.pkl", "best_policy.yaml", "best_policy.npz", "final_test.yaml",
                  "learning_curve.png", "config.yaml", "bag/metadata.yaml"):
@@ -101,3 +108,17 @@ def test_ppo_run_is_a_run_like_the_others(tmp_path, monkeypatch):
     text = log.read_text()
     assert "running the best policy of ppo from run directory" in text
     assert "(pybullet/Hopper" in text
+
+
+def test_a_ppo_run_post_evaluated_in_its_optimizer_gives_the_same_numbers(tmp_path):
+    """es-evolve --in-process: PPO trains in its own processes as always, and its
+    post-evaluations and final test run in the optimizer instead of on an evaluator, on the
+    same episodes: the numbers of the evaluator-served run."""
+    ppo_evolve(tmp_path / "served", isolated_ros_env(), "--evaluators", "1")
+    ppo_evolve(tmp_path / "here", isolated_ros_env(), "--in-process")
+    served = read_run(tmp_path / "served" / "ppo" / "bag")
+    here = read_run(tmp_path / "here" / "ppo" / "bag")
+    assert [r.post_eval_fitness for r in here.rows] == [r.post_eval_fitness for r in served.rows]
+    np.testing.assert_array_equal(here.final_test.episode_returns,
+                                  served.final_test.episode_returns)
+    assert [r.evaluators_alive for r in here.rows] == [0, 0]
