@@ -40,12 +40,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-import yaml
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys.store import Typestore
+
+from es_optimizer import fast_yaml
 
 VERSION = 9
 EXTENSIONS = {"mcap": ".mcap", "sqlite3": ".db3"}
@@ -53,10 +54,6 @@ PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 FILE_RE = re.compile(r"^bag_(\d+)(?:_l(\d+))?\.(mcap|db3)$")
 SEQ_RE = re.compile(r"^bag_(\d+)")
 OPEN_DIR, COMPACT_DIR, TORN_DIR = ".open", ".compact", ".torn"
-#: libyaml's safe loader and dumper where PyYAML has them (the same documents, ~10x faster):
-#: every finished piece rewrites the bag's metadata, once a generation (docs/speed.md).
-SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-SafeDumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
 class Log(Protocol):
@@ -134,7 +131,7 @@ def _embedded_metadata(path: Path, storage: str) -> dict[str, Any] | None:
             with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
                 texts = [row[0] for row in db.execute(
                     "SELECT metadata FROM metadata ORDER BY metadata_version DESC")]
-        meta = yaml.load(texts[0], Loader=SafeLoader) if texts and texts[0] else None
+        meta = fast_yaml.load(texts[0]) if texts and texts[0] else None
         needed = ("starting_time", "duration", "message_count", "topics_with_message_count")
         return meta if isinstance(meta, dict) and all(key in meta for key in needed) else None
     except Exception:  # any failure to read it means the file is not a complete piece
@@ -181,7 +178,7 @@ def load_metadata(bag: Path) -> dict[str, Any] | None:
     path = bag / "metadata.yaml"
     if not path.exists():
         return None
-    return yaml.load(path.read_text(), Loader=SafeLoader)["rosbag2_bagfile_information"]
+    return fast_yaml.load(path.read_text())["rosbag2_bagfile_information"]
 
 
 class PieceBag:
@@ -281,7 +278,7 @@ class PieceBag:
                 embedded = _embedded_metadata(piece / name, self.storage)
                 if embedded is not None:
                     (piece / "metadata.yaml").write_text(
-                        yaml.dump({"rosbag2_bagfile_information": embedded}, Dumper=SafeDumper))
+                        fast_yaml.dump({"rosbag2_bagfile_information": embedded}))
             if (piece / "metadata.yaml").exists():  # finalised, killed before it was listed
                 if (piece / name).exists():
                     os.replace(piece / name, self.path / name)
@@ -429,7 +426,7 @@ class PieceBag:
             "custom_data": self.custom_data or None,
             "ros_distro": "rosbags",
         }
-        text = yaml.dump({"rosbag2_bagfile_information": info}, Dumper=SafeDumper, sort_keys=False)
+        text = fast_yaml.dump({"rosbag2_bagfile_information": info}, sort_keys=False)
         tmp = self.path / "metadata.yaml.tmp"
         with tmp.open("w", encoding="utf8") as out:
             out.write(text)

@@ -21,6 +21,7 @@ import yaml
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import ReaderError
 
+from es_optimizer import fast_yaml
 from es_optimizer.run.records import ROW_FIELDS, BestPolicy, FinalTest, StatsRow
 
 from .curve import learning_curve_png
@@ -128,7 +129,7 @@ def _time_s(stamp: Any) -> float:
 def _parameters(msg: Any) -> dict[str, Any]:
     def mapping(text: str) -> Any:
         try:
-            return yaml.safe_load(text) if text else {}
+            return fast_yaml.load(text) if text else {}
         except yaml.YAMLError:
             return text
 
@@ -260,7 +261,7 @@ def _layout(bag: Path) -> tuple[str, int]:
     if bag.is_file():
         return ("mcap" if bag.suffix == ".mcap" else "sqlite3"), 1
     try:
-        meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        meta = fast_yaml.load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         return str(meta["storage_identifier"]), len(meta["relative_file_paths"])
     except (yaml.YAMLError, KeyError, TypeError) as err:
         raise BagError(f"{bag}: unreadable metadata.yaml: {err}") from err

@@ -10,11 +10,11 @@ import array
 from typing import Any
 
 import numpy as np
-import yaml
 from builtin_interfaces.msg import Time
 
 from es_interfaces.msg import FinalTest, Generation, GenerationStats, Policy
 from es_interfaces.srv import Evaluate, SubmitResults
+from es_optimizer import fast_yaml
 from es_optimizer.algorithms.base import CandidateBatch
 from es_optimizer.dispatch.generation import Submission
 from es_optimizer.evaluation import GenerationWork, canonical_yaml
@@ -43,7 +43,7 @@ def to_yaml(mapping: dict[str, Any]) -> str:
 
 
 def from_yaml(text: str) -> dict[str, Any]:
-    return yaml.safe_load(text) or {}
+    return fast_yaml.load(text) or {}
 
 
 def stamp(seconds: float) -> Time:

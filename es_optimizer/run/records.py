@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from es_optimizer import fast_yaml
 from es_tasks.base import Normaliser
 
 
@@ -126,7 +126,7 @@ class BestPolicy:
 
 
 def _mapping(text: str) -> dict[str, Any]:
-    value = yaml.safe_load(text) if text else {}
+    value = fast_yaml.load(text) if text else {}
     if not isinstance(value, dict):
         raise ValueError(f"expected a YAML mapping, got {text!r}")
     return value

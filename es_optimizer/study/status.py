@@ -36,8 +36,11 @@ STATES = ("new", "running", "done", "failed", "interrupted")
 STATUS_FILE = "status.html"
 #: Seconds between the page's own reloads in a browser.
 REFRESH_S = 10
-#: Share of the wall time spent reading bags and drawing curves, at most.
-READ_SHARE = 0.1
+#: Share of the wall time spent reading bags and drawing curves, at most (of one core: a
+#: study's runs need the others). A running run's bag read with its curve drawn takes ~0.3 s
+#: for a few hundred generations, and more as it grows: at 2 % its curve is redrawn about
+#: every 15-40 s; its progress comes from the optimizer's log on every rewrite.
+READ_SHARE = 0.02
 PAGE_STYLE = STYLE + (".new{color:#777}.running{color:#06c;font-weight:bold}.done{color:#080}"
                       ".failed,.interrupted{color:#c00;font-weight:bold}"
                       "figure{display:inline-block;margin:4px}figcaption{font-size:small}")
@@ -188,9 +191,12 @@ class StatusPage:
 
     def _read_changed(self, runs: list[RunInput], everything: bool) -> None:
         """Read again the bags that changed since they were last read, in the order given,
-        one at least, more while the time spent on bags stays within :data:`READ_SHARE` of
-        the time since the page was made (or all of them: ``everything``)."""
-        read = 0
+        while the time spent on bags stays within :data:`READ_SHARE` of the time since the
+        page was made; a bag never read (or without a generation yet) is read at once, and all
+        of them with ``everything``.
+        A running run's bag grows, and so does the time to read it (~0.6 s for a few hundred
+        generations, with its curve drawn): reading one on every rewrite took 30 % of a core
+        beside a study of short runs, CPU its runs lacked."""
         for run in runs:
             bag = self.study_dir / "runs" / run.run_id / "bag"
             try:
@@ -200,14 +206,13 @@ class StatusPage:
             seen = self._seen.get(run.run_id)
             if seen is not None and seen.key == key:
                 continue
-            if read and not everything and \
+            if seen is not None and seen.curve_png is not None and not everything and \
                     self._busy_s > READ_SHARE * (time.monotonic() - self._since):
-                return
+                continue
             t0 = time.monotonic()
             with contextlib.suppress(BagError):  # a bag being made: read again next time
                 self._seen[run.run_id] = _Seen(key, **_summary(read_run(bag, arrays=False)))
             self._busy_s += time.monotonic() - t0
-            read += 1
             self.reads += 1
 
     def _view(self, run: RunInput, now: float) -> RunView:

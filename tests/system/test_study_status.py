@@ -64,19 +64,20 @@ def test_the_status_page_renders_the_runs_while_the_study_runs(tmp_path):
         live = page.read_text()
         assert proc.poll() is None, "the study ended before the page was checked"
         states = rows(dom)
-        assert list(states) == RUNS and list(states.values()).count("running") == 1, states
+        # one at a time, in order: those before done, after new; the next run may already be
+        # running beside the one about to end (es-experiment's early start)
+        assert list(states) == RUNS and 1 <= list(states.values()).count("running") <= 2, states
         running = next(run for run, state in states.items() if state == "running")
-        at = RUNS.index(running)  # one at a time, in order: those before done, after new
-        assert [states[r] for r in RUNS] == ["done"] * at + ["running"] + ["new"] * (
-            len(RUNS) - at - 1), states
+        order = [states[r] for r in RUNS]
+        assert order == sorted(order, key=["done", "running", "new"].index), states
         assert re.search(r'<meta http-equiv="refresh" content="\d+">', live)
         shown = figures(dom)
-        assert running in shown and set(shown) <= set(RUNS[:at + 1]), shown
+        assert running in shown and set(shown) <= {r for r in RUNS if states[r] != "new"}, shown
         assert all(int(size.split("x")[0]) > 100 for size in shown.values()), shown  # decoded
         share = re.search(rf'data-run="{running}".*?<progress max="100" value="([0-9.]+)"',
                           dom)
         assert share and 0 < float(share[1]) <= 100, dom  # the final test comes after 100 %
-        assert re.search(r"2 runs: .*1 running", dom), dom
+        assert re.search(r"2 runs: .*[12] running", dom), dom
 
         out, _ = proc.communicate(timeout=300)
     finally:

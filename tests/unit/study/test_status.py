@@ -64,6 +64,11 @@ def test_the_page_shows_each_bags_best_and_curve_and_reads_a_bag_again_once_it_c
     status.write(inputs, "headline")
     assert status.reads == 1  # unchanged bag: not read again
     (tmp_path / "runs" / run_id / "bag" / "metadata.yaml").touch()
+    status.write(inputs, "headline")
+    # changed, but reading it again now would put the time spent on bags over READ_SHARE of
+    # the page's life: it waits (its curve stays on the page)
+    assert status.reads == 1
+    status._since -= 1000 * status._busy_s  # time passes
     assert status.write(inputs, "headline").read_text().count("data:image/png") == 1
     assert status.reads == 2
     assert not list(tmp_path.glob("*.tmp"))  # written atomically, nothing left aside
