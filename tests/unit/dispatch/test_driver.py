@@ -18,11 +18,11 @@ import pytest
 import es_tasks
 from es_optimizer.dispatch.driver import EvolutionDriver, RunDriver
 from es_optimizer.dispatch.generation import Submission
+from es_optimizer.dispatch.here import judge_here
 from es_optimizer.evaluation import evaluate
 from es_optimizer.run.config import PARAMETERS, resolve
 from es_optimizer.run.evolution import Evolution
 from es_optimizer.run.local import evolve_locally
-from es_optimizer.run.post_eval import EpisodeResults
 
 #: Row fields that measure time, not the run.
 TIMING = {"stamp", "generation_wall_s", "eval_seconds", "env_steps_per_s", "evaluators_alive"}
@@ -64,15 +64,9 @@ def _drive(driver: RunDriver, config, task) -> list:
     def turn() -> None:
         nonlocal clock
         clock += 1.0
-        if posts:
-            post, result = posts.popleft(), None
-            while post is not None:  # a step that settles the next (the centre) comes first
-                result = EpisodeResults.of_batch(
-                    task.evaluate(post.genome[None], config.policy, post.conditions))
-                settle = getattr(post, "settle", None)
-                post = None if settle is None else settle(result)
-                if settle is not None and post is None:
-                    result = None  # settled: judged by its training episodes
+        if posts:  # a step that settles the next (the centre) comes first
+            post = posts.popleft()
+            result = None if post is None else judge_here(post, task, config.policy)
             outcomes.append(driver.finish(result, now=clock, evaluators_alive=2, stamp=clock))
 
     while not driver.over:
