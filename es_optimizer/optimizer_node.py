@@ -176,6 +176,7 @@ class OptimizerNode(BoundedNode):
         whose post-evaluation is complete."""
         self.spin_for(0.05)
         now, current = time.monotonic(), self.driver.current
+        self.roster.close_silent_lanes(now)
         if current is not None:
             current.tick(now, self.roster.registry.dead(now))
         if current is not None or self.posts:  # else nothing waits on an evaluator

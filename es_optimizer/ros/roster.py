@@ -4,7 +4,12 @@ Every request and every turn of the node's loop asks who is alive; the answer is
 the registry (:class:`~es_optimizer.dispatch.evaluators.EvaluatorRegistry`, a scan) at most every
 :data:`ALIVE_EVERY_S`. Lanes (:mod:`es_optimizer.ros.lanes`) open on an evaluator's first
 request on the run-wide services or on a heartbeat naming this run as its last, and close
-after :data:`LANE_KEPT_TIMEOUTS` heartbeat timeouts of silence.
+after :data:`LANE_KEPT_TIMEOUTS` heartbeat timeouts of silence — closed from the node's loop
+between callbacks (:meth:`Roster.close_silent_lanes`), never inside one: a lane closed while
+it serves a request cannot send its reply (rclpy raises InvalidHandle out of the spin). That
+happened to two full-budget study runs resumed from a pause of their process group: the first
+callback after the pause was an evaluator's queued request on its lane, which found the
+evaluator silent for minutes (its queued heartbeats not yet read) and closed its lane.
 """
 
 from __future__ import annotations
@@ -33,16 +38,23 @@ class Roster:
         self.lanes, self.run_id, self.family, self.warn = lanes, run_id, family, warn
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self._alive: list[str] = []
-        self._alive_at = -float("inf")
+        self._alive_at = self._lanes_at = -float("inf")
 
     def alive(self) -> list[str]:
         """The evaluators of the run's family alive (at most :data:`ALIVE_EVERY_S` old)."""
         now = time.monotonic()
         if now - self._alive_at > ALIVE_EVERY_S:
             self._alive, self._alive_at = self.registry.alive(now, self.family), now
+        return self._alive
+
+    def close_silent_lanes(self, now: float) -> None:
+        """Close the lanes of evaluators silent for :data:`LANE_KEPT_TIMEOUTS` heartbeat
+        timeouts (at most every :data:`ALIVE_EVERY_S`: the registry is scanned). Only between
+        callbacks (see the module doc)."""
+        if now - self._lanes_at > ALIVE_EVERY_S:
+            self._lanes_at = now
             self.lanes.keep_only(self.registry.heard_since(
                 now - LANE_KEPT_TIMEOUTS * self.heartbeat_timeout_s))
-        return self._alive
 
     def heartbeat(self, evaluator_id: str, families: list[str], last_run_id: str,
                   now: float) -> None:

@@ -159,6 +159,39 @@ def test_a_run_evaluated_in_its_optimizer_resumes_exactly_after_sigkill(tmp_path
     assert_same_run(read_run(system.runs / "here_resume/bag"), reference)
 
 
+def test_an_optimizer_paused_past_its_lanes_timeout_goes_on(tmp_path, reference):
+    """SIGSTOP of the optimizer and its evaluators for longer than an evaluator's lane is kept
+    (a suspended machine, a study's paused process group), then SIGCONT, the optimizer first:
+    the run goes on and gives the reference's generations. Two full-budget study runs ended
+    with exit 1 after such a pause: the first callback read was an evaluator's queued request
+    on its lane, which found the evaluator silent for minutes and closed that very lane, so
+    rclpy had no service to answer on (InvalidHandle out of the spin); lanes now close only
+    between callbacks. This test does not force that ordering (it passed on the old code too);
+    it guards the rest of what a pause does: leases, heartbeats, the recorder."""
+    system = System(tmp_path, isolated_ros_env())
+    params = system.params(**{**RECORDED_RUN, "heartbeat_timeout_s": 1.5}, run_id="paused")
+    try:
+        system.recorder()
+        evaluators = [system.evaluator(0), system.evaluator(1)]
+        opt = system.optimizer(params, "max_generations:=40")
+        system.wait_for(opt, "gen     3")
+        for proc in (opt, *evaluators):
+            proc.send_signal(signal.SIGSTOP)
+        time.sleep(1.5 * 10 + 3)  # past LANE_KEPT_TIMEOUTS heartbeat timeouts
+        opt.send_signal(signal.SIGCONT)  # it reads what was queued before anyone beats again
+        time.sleep(2.0)
+        for proc in evaluators:
+            proc.send_signal(signal.SIGCONT)
+        assert system.finish(opt) == 0, system.log(opt)
+    finally:
+        system.stop_all()
+    run = read_run(system.runs / "paused/bag")
+    assert run.generations == list(range(40)) and run.final_test is not None
+    for g in GENERATIONS:  # the reference's generations are this run's first ones
+        np.testing.assert_array_equal(run.fitness[g], reference.fitness[g])
+        np.testing.assert_array_equal(run.centres[g], reference.centres[g])
+
+
 def test_first_generation_waits_for_the_runs_own_recorder(tmp_path, reference):
     """Another run's recorder listens on the same topics, but only this run's recorder may
     release generation 0: started late, it still records generation 0's centre."""
