@@ -312,6 +312,16 @@ def unreached(started: int, alive: list[int]) -> str:
             f"--network")
 
 
+def resolve_evaluators(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Fill ``args.evaluators`` (None: not given) for es-evolve and es-experiment: none with
+    ``--in-process``, which refuses an explicit count, else one per core."""
+    if args.in_process and args.evaluators is not None:
+        parser.error(f"--in-process starts no evaluators; --evaluators {args.evaluators} "
+                     f"cannot go with it")
+    if args.evaluators is None:
+        args.evaluators = 0 if args.in_process else os.cpu_count() or 1
+
+
 def make_parser() -> argparse.ArgumentParser:
     """es-evolve's command line (apart, so that a test can check a documented command's
     syntax without running it)."""
@@ -353,11 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     use_own_ros("es-evolve")
     parser = make_parser()
     args = parser.parse_intermixed_args(argv)
-    if args.in_process and args.evaluators is not None:
-        parser.error(f"--in-process starts no evaluators; --evaluators {args.evaluators} "
-                     f"cannot go with it")
-    if args.evaluators is None:
-        args.evaluators = 0 if args.in_process else os.cpu_count() or 1
+    resolve_evaluators(parser, args)
     if args.evaluators < 0:
         parser.error(f"--evaluators must be >= 0, got {args.evaluators}")
     if not args.params.is_file():

@@ -44,6 +44,7 @@ from es_optimizer.evolve_cli import (
     node_command,
     parameter_override,
     read_params,
+    resolve_evaluators,
     run_environment,
     start_logged,
     stop,
@@ -342,11 +343,7 @@ def main(argv: list[str] | None = None) -> int:
                         f" (default {STATUS_INTERVAL_S:g}; also rewritten as runs start and end)")
     parser.add_argument("--dry-run", action="store_true", help="list the runs and their state")
     args = parser.parse_args(argv)
-    if args.in_process and args.evaluators is not None:
-        parser.error(f"--in-process starts no evaluators; --evaluators {args.evaluators} "
-                     f"cannot go with it")
-    if args.evaluators is None:
-        args.evaluators = 0 if args.in_process else os.cpu_count() or 1
+    resolve_evaluators(parser, args)
     if args.parallel < 1:
         parser.error(f"--parallel must be >= 1, got {args.parallel}")
     if args.evaluators < 1 and not args.in_process:
