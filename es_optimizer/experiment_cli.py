@@ -70,11 +70,18 @@ EARLY_START_S = 10.0
 
 @dataclass
 class Running:
+    """A started run. A ``resumed`` one is paced from its first progress line of this sitting
+    (``first_progress``: budget used, monotonic time), as it began with earlier sittings' work
+    done; a new one from its start."""
+
     spec: RunSpec
     optimizer: subprocess.Popen
     recorder: subprocess.Popen
     log: Path
     started: float
+    resumed: bool = False
+    log_start: int = 0  # the log's size before this sitting (earlier sittings append to it)
+    first_progress: tuple[float, float] | None = None
 
 
 @dataclass
@@ -136,15 +143,18 @@ def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str],
     for name, value in values.items():
         ros_args += parameter_override(name, value)
     log = logs / "optimizer.log"
+    log_start = log.stat().st_size if log.is_file() else 0
     optimizer = start_logged(node_command("es_optimizer.optimizer_node", ros_args), env, log)
-    return Running(spec, optimizer, recorder, log, time.monotonic())
+    return Running(spec, optimizer, recorder, log, time.monotonic(), resume,
+                   log_start)
 
 
-def progress_of(log: Path) -> tuple[float, float]:
-    """(budget used, budget) from the last progress line of an optimizer log."""
+def progress_of(log: Path, start: int = 0) -> tuple[float, float]:
+    """(budget used, budget) from the last progress line of an optimizer log, after its first
+    ``start`` bytes."""
     try:
         with open(log, "rb") as handle:
-            handle.seek(max(0, os.path.getsize(log) - 4096))
+            handle.seek(max(start, os.path.getsize(log) - 4096))
             tail = handle.read().decode(errors="replace")
     except OSError:
         return 0.0, 0.0
@@ -154,11 +164,18 @@ def progress_of(log: Path) -> tuple[float, float]:
 
 def ending_soon(run: Running, now: float) -> bool:
     """Whether ``run`` is expected to end within :data:`EARLY_START_S` at the pace its
-    progress lines show."""
-    used, budget = progress_of(run.log)
+    progress lines show this sitting."""
+    used, budget = progress_of(run.log, run.log_start)
     if used <= 0 or budget <= 0:
         return False  # no progress line yet
-    return used >= budget or (now - run.started) * (budget - used) / used < EARLY_START_S
+    if used >= budget:
+        return True
+    if run.first_progress is None:
+        run.first_progress = (used, now) if run.resumed else (0.0, run.started)
+    used0, since = run.first_progress
+    if used <= used0:
+        return False  # no pace yet
+    return (now - since) * (budget - used) / (used - used0) < EARLY_START_S
 
 
 def start_pools(families: set[str], count: int, env: dict[str, str],

@@ -32,3 +32,31 @@ def test_a_run_is_ending_soon_when_its_pace_leaves_less_than_the_early_start(
         tmp_path, fraction, expected):
     run, now = _run(tmp_path, fraction, elapsed_s=3 * EARLY_START_S)
     assert ending_soon(run, now) is expected
+
+
+def _progress(fraction: float) -> str:
+    return LINE.format(used=2e7 * fraction, percent=100 * fraction)
+
+
+def test_a_resumed_run_is_not_judged_by_the_progress_its_earlier_sittings_logged(tmp_path):
+    log = tmp_path / "optimizer.log"
+    log.write_text(_progress(0.07))  # the last line of the sitting that was interrupted
+    run = Running(spec=None, optimizer=None, recorder=None, log=log,  # type: ignore[arg-type]
+                  started=1000.0, resumed=True, log_start=log.stat().st_size)
+    assert not ending_soon(run, 1000.5)  # read as this sitting's, it looked done in 0.04 s
+
+
+def test_a_resumed_run_is_paced_from_its_first_progress_line_of_this_sitting(tmp_path):
+    log = tmp_path / "optimizer.log"
+    log.write_text(_progress(0.07))
+    run = Running(spec=None, optimizer=None, recorder=None, log=log,  # type: ignore[arg-type]
+                  started=1000.0, resumed=True, log_start=log.stat().st_size)
+    with open(log, "a") as out:
+        out.write(_progress(0.5))
+    assert not ending_soon(run, 1010.0)  # the pace's first line
+    with open(log, "a") as out:
+        out.write(_progress(0.6))
+    assert not ending_soon(run, 1110.0)  # 10 % per 100 s: 400 s to go
+    with open(log, "a") as out:
+        out.write(_progress(0.995))
+    assert ending_soon(run, 1505.0)  # 49.5 % in 495 s: 5 s to go
