@@ -185,10 +185,14 @@ class ObsSums:
 
     def totals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(obs_sum [k, obs_dim], obs_sumsq [k, obs_dim], obs_count [k]) for ``BatchResult``."""
-        k, e = self.count.shape
-        s, sq, c = np.zeros((k, self.obs_dim)), np.zeros((k, self.obs_dim)), np.zeros(k)
-        for j in range(e):
-            s += self.sum[:, j]
-            sq += self.sumsq[:, j]
-            c += self.count[:, j]
-        return s, sq, c
+        return _sum_in_order(self.sum), _sum_in_order(self.sumsq), _sum_in_order(self.count)
+
+
+def _sum_in_order(per_episode: np.ndarray) -> np.ndarray:
+    """Sum over axis 1 (the episodes) one episode after another, from +0.0: the order every
+    worker uses, so that totals do not depend on numpy's pairwise summation. ``add.accumulate``
+    is that loop in C (a loop of e numpy additions cost ~1 ms for a 500-episode
+    post-evaluation); the final ``+ 0.0`` is its +0.0 start (the loop's sum is never -0.0)."""
+    if per_episode.shape[1] == 0:
+        return np.zeros(per_episode.shape[:1] + per_episode.shape[2:])
+    return np.add.accumulate(per_episode, axis=1)[:, -1] + 0.0

@@ -127,7 +127,10 @@ class NoiseTable:
         shared = _shared_table(self.seed, self.size)
         data = shared if shared is not None else _draw(self.seed, self.size)
         data.setflags(write=False)  # shared by every user: nobody may edit it
-        self.data = data
+        # a plain ndarray over the mapping (its base keeps the map): np.memmap's Python-level
+        # __getitem__ and __array_finalize__ cost more than the copy of a double-pole slice,
+        # and every candidate of every generation takes one
+        self.data = data.view(np.ndarray)
         self.shared = shared is not None
 
     def max_index(self, n: int) -> int:

@@ -23,7 +23,7 @@ def shared_dir(tmp_path, monkeypatch):
 
 def test_processes_map_one_file_with_the_seeds_numbers(shared_dir):
     first = noise.NoiseTable(5, SIZE)
-    assert first.shared and isinstance(first.data, np.memmap)
+    assert first.shared and isinstance(first.data.base, np.memmap)  # the file, mapped
     files = list(shared_dir.glob("es_ros2_noise_5_200000_*.f32"))
     assert len(files) == 1 and files[0].stat().st_mode & 0o222 == 0, "read-only for all"
     code = ("import numpy as np; from es_optimizer.algorithms.noise import NoiseTable;"

@@ -111,3 +111,24 @@ def test_obs_sums_take_sampled_running_episodes_only():
     np.testing.assert_allclose(s, exp_s)
     np.testing.assert_allclose(sq, exp_sq)
     np.testing.assert_array_equal(c, [3, 5])
+
+
+@pytest.mark.parametrize("episodes", [0, 1, 7, 500])
+def test_totals_add_the_episodes_one_after_another_from_positive_zero(episodes):
+    """Bit for bit the per-episode loop every worker once ran (its order makes a candidate's
+    statistics independent of numpy's pairwise summation), signed zeros included."""
+    rng = np.random.default_rng(episodes)
+    sums = ObsSums(np.ones((3, episodes), bool), 4)
+    sums.sum[...] = rng.standard_normal(sums.sum.shape) * 10.0 ** rng.integers(-8, 8,
+                                                                                sums.sum.shape)
+    sums.sum[0] = -0.0  # a candidate whose every component is -0.0: the loop says +0.0
+    sums.sumsq[...] = sums.sum ** 2
+    sums.count[...] = rng.integers(0, 1000, sums.count.shape)
+    expected = [np.zeros((3, 4)), np.zeros((3, 4)), np.zeros(3)]
+    for j in range(episodes):
+        expected[0] += sums.sum[:, j]
+        expected[1] += sums.sumsq[:, j]
+        expected[2] += sums.count[:, j]
+    for got, want in zip(sums.totals(), expected, strict=True):
+        assert got.shape == want.shape
+        assert got.tobytes() == want.tobytes()
