@@ -7,9 +7,10 @@ domain: the evaluators serve whichever run has candidates waiting, and a run's r
 depend on which others share the pool. The next run starts when one is about to end
 (:data:`EARLY_START_S`), so that its start-up does not leave the pool idle. Everything lands
 in ``studies/<name>/runs/<run_id>/``. With ``--in-process`` there is no pool: each run's
-optimizer evaluates its own candidates (``evaluate_in_process``), a run per core as the
-authors ran them, for tasks whose episodes are cheaper than the messages that carry them (the
-long double pole); the results are the same.
+optimizer evaluates its own candidates (``evaluate_in_process``) and writes its own bag
+(``record_in_process``): a run is one process, a run per core as the authors ran them, for
+tasks whose episodes are cheaper than the messages that carry them (the long double pole); the
+results and the bags are the same.
 
 Run again after an interruption (Ctrl-C, or SIGKILL of this process: its children follow it)
 and it skips the finished runs and resumes the interrupted ones from their checkpoints — except
@@ -66,6 +67,10 @@ STATUS_INTERVAL_S = 10.0
 #: and the first one's end (its last acknowledgement, its processes stopping: ~3 s) overlap
 #: instead of leaving the pool idle between them.
 EARLY_START_S = 10.0
+#: The same for ``--in-process`` runs: one process each, which starts in ~2.5 s (imports, the
+#: kernels' cache) and ends as its last generation does (its bag is its own); started 10 s
+#: early, three runs shared two cores for 10 s and the study's last run ended alone.
+EARLY_START_IN_PROCESS_S = 3.0
 
 
 @dataclass
@@ -76,7 +81,7 @@ class Running:
 
     spec: RunSpec
     optimizer: subprocess.Popen
-    recorder: subprocess.Popen
+    recorder: subprocess.Popen | None  # None: the optimizer records its own run
     log: Path
     started: float
     resumed: bool = False
@@ -96,6 +101,8 @@ class Ending:
     def recorder_stopped(self) -> bool:
         """Whether the recorder has exited (killed once it ignored SIGINT for the grace)."""
         recorder = self.run.recorder
+        if recorder is None:
+            return True
         if recorder.poll() is None and time.monotonic() - self.at > STOP_GRACE_S:
             recorder.kill()
             recorder.wait()
@@ -119,10 +126,10 @@ def resumable(spec: RunSpec) -> bool:
 
 def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str],
               in_process: bool = False) -> Running:
-    """Start ``spec``'s recorder and optimizer (evaluating its own candidates where
-    ``in_process``): a new run, or the interrupted one resumed from its checkpoint, or — for an
-    algorithm that cannot resume — the interrupted one started again from nothing (its partial
-    directory would hold a second run's bag)."""
+    """Start ``spec``'s recorder and optimizer, or (``in_process``) its optimizer alone,
+    evaluating its own candidates and writing its own bag: a new run, or the interrupted one
+    resumed from its checkpoint, or — for an algorithm that cannot resume — the interrupted
+    one started again from nothing (its partial directory would hold a second run's bag)."""
     run_dir = runs_dir / spec.run_id
     resume = run_state(run_dir) == "partial"
     if resume and not resumable(spec):
@@ -132,14 +139,14 @@ def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str],
         resume = False
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    recorder = start_logged(node_command("es_optimizer.recorder_node", [
-        "-p", f"runs_dir:={runs_dir}", "-p", f"run_id:={spec.run_id}"]), env,
-        logs / "recorder.log")
+    recorder = None if in_process else start_logged(node_command(
+        "es_optimizer.recorder_node", ["-p", f"runs_dir:={runs_dir}", "-p",
+                                       f"run_id:={spec.run_id}"]), env, logs / "recorder.log")
     ros_args = ["--params-file", str(spec.params_file)]
     values = {**spec.overrides, "run_id": spec.run_id, "runs_dir": str(runs_dir),
               "wait_for_recorder": True, "resume": resume, "log_interval_s": 5.0}
     if in_process:
-        values["evaluate_in_process"] = True
+        values.update(evaluate_in_process=True, record_in_process=True, wait_for_recorder=False)
     for name, value in values.items():
         ros_args += parameter_override(name, value)
     log = logs / "optimizer.log"
@@ -162,9 +169,9 @@ def progress_of(log: Path, start: int = 0) -> tuple[float, float]:
     return (float(found[-1][0]), float(found[-1][1])) if found else (0.0, 0.0)
 
 
-def ending_soon(run: Running, now: float) -> bool:
-    """Whether ``run`` is expected to end within :data:`EARLY_START_S` at the pace its
-    progress lines show this sitting."""
+def ending_soon(run: Running, now: float, early_s: float = EARLY_START_S) -> bool:
+    """Whether ``run`` is expected to end within ``early_s`` at the pace its progress lines
+    show this sitting."""
     used, budget = progress_of(run.log, run.log_start)
     if used <= 0 or budget <= 0:
         return False  # no progress line yet
@@ -175,7 +182,7 @@ def ending_soon(run: Running, now: float) -> bool:
     used0, since = run.first_progress
     if used <= used0:
         return False  # no pace yet
-    return (now - since) * (budget - used) / (used - used0) < EARLY_START_S
+    return (now - since) * (budget - used) / (used - used0) < early_s
 
 
 def start_pools(families: set[str], count: int, env: dict[str, str],
@@ -213,13 +220,15 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     pending, running, failed, done = list(todo), [], [], len(runs) - len(todo)
     ending: list[Ending] = []  # optimizer exited, recorder finishing its bag
     t0, last = time.monotonic(), -1e9
+    early_s = EARLY_START_IN_PROCESS_S if in_process else EARLY_START_S
     status = LiveStatus(StatusPage(study_dir, study.name), runs_dir, runs)
     print(f"es-experiment: live status in {status.page.path}", flush=True)
     try:
         while pending or running or ending:
             changed = False
             now = time.monotonic()
-            while pending and sum(not ending_soon(r, now) for r in running) < parallel:
+            while pending and sum(not ending_soon(r, now, early_s)
+                                  for r in running) < parallel:
                 running.append(start_run(pending.pop(0), runs_dir, env, in_process))
                 changed = True
             time.sleep(POLL_S)
@@ -229,7 +238,7 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
                     continue
                 running.remove(run)
                 changed = True
-                if run.recorder.poll() is None:
+                if run.recorder is not None and run.recorder.poll() is None:
                     run.recorder.send_signal(signal.SIGINT)  # it closes the bag; reaped below
                 ending.append(Ending(run, rc, time.monotonic()))
             for end in [e for e in ending if e.recorder_stopped()]:
@@ -253,8 +262,8 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     except KeyboardInterrupt:
         print("\nes-experiment: interrupted; run the same command again to resume",
               flush=True)
-        stop([r.optimizer for r in running] + [r.recorder for r in running]
-             + [e.run.recorder for e in ending] + pool)
+        recorders = [r.recorder for r in running] + [e.run.recorder for e in ending]
+        stop([r.optimizer for r in running] + [r for r in recorders if r is not None] + pool)
         status.write(running, failed, "interrupted; run the same command again to resume",
                      final=True)
         return 130
@@ -342,8 +351,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="at most this many replications per problem (reduced studies)")
     parser.add_argument("--parallel", type=int, default=os.cpu_count() or 1,
                         help="runs at once (default: one per core); the next run starts "
-                        f"when one is expected to end within {EARLY_START_S:g} s, so that "
-                        "its start-up overlaps that end")
+                        f"when one is expected to end within {EARLY_START_S:g} s "
+                        f"({EARLY_START_IN_PROCESS_S:g} s with --in-process), so that its "
+                        "start-up overlaps that end")
     parser.add_argument("--evaluators", type=int, default=None,
                         help="evaluator processes per simulator family (default: one per core)")
     parser.add_argument("--in-process", action="store_true",

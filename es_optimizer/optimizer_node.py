@@ -260,6 +260,8 @@ class OptimizerNode(BoundedNode):
         """Release what the run holds (PPO: its env processes and worker) with the node."""
         if getattr(self, "driver", None) is not None:  # None: the constructor failed before
             self.driver.close()
+        if getattr(self, "out", None) is not None and self.out.recorder is not None:
+            self.out.recorder.close()  # a bag written here: its open piece finalised
         super().destroy_node()
 
 

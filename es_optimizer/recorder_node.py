@@ -17,6 +17,7 @@ from __future__ import annotations
 import signal
 import sys
 from functools import partial
+from typing import Any
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -40,7 +41,7 @@ from es_interfaces.msg import (
     Policy,
     RecorderAck,
 )
-from es_optimizer.bag.pieces import PLUGINS
+from es_optimizer.bag.pieces import PLUGINS, Log
 from es_optimizer.bag.recording import BEST, FINAL, GENERATION, STATS, STATUS, Recording
 from es_optimizer.ros import dds, names, spinning
 from es_optimizer.ros.params import ParameterError, ParamSpec, declare_parameters
@@ -94,6 +95,23 @@ def subscriber_qos(profile: QoSProfile) -> QoSProfile:
     )
 
 
+def open_recording(values: dict[str, Any], log: Log) -> Recording:
+    """The :class:`Recording` that :data:`PARAMS`' ``values`` describe (defaults for those
+    missing), its bag's topics described with the QoS their publishers offer: the recorder
+    node's, and that of an optimizer that records its own run (``record_in_process``)."""
+    values = {**{spec.name: spec.default for spec in PARAMS}, **values}
+    return Recording(
+        values["runs_dir"],
+        storage=values["storage"],
+        run_id=values["run_id"],
+        settle_s=values["settle_s"],
+        piece_interval_s=values["piece_interval_s"],
+        qos={topic: (offered_qos(qos),) for topic, (_, qos) in TOPICS.items()},
+        compact_fanout=values["compact_fanout"],
+        log=log,
+    )
+
+
 class RecorderNode(BoundedNode):
     """Subscribes to the es topics and feeds a :class:`Recording`."""
 
@@ -105,16 +123,7 @@ class RecorderNode(BoundedNode):
                 f"parameter 'storage' must be one of {', '.join(sorted(PLUGINS))}, "
                 f"got {values['storage']!r}"
             )
-        self.recording = Recording(
-            values["runs_dir"],
-            storage=values["storage"],
-            run_id=values["run_id"],
-            settle_s=values["settle_s"],
-            piece_interval_s=values["piece_interval_s"],
-            qos={topic: (offered_qos(qos),) for topic, (_, qos) in TOPICS.items()},
-            compact_fanout=values["compact_fanout"],
-            log=self.get_logger(),
-        )
+        self.recording = open_recording(values, self.get_logger())
         self.pub_recorded = None
         self._acknowledged: tuple[int, int] | None = None
         self.signer = Signer.from_environment()

@@ -156,6 +156,12 @@ class Recording:
         elif self._due and not self._too_soon(t_ns):
             self._finish(t_ns)
 
+    def flush(self, t_ns: int) -> None:
+        """Finalise the open piece now, whatever the piece interval: at a run's end its last
+        generations are on disk (and acknowledged) without waiting the interval out."""
+        if self.bag is not None:
+            self._finish(t_ns)
+
     def close(self) -> None:
         """Finalise the open piece: everything received so far becomes readable."""
         if self.bag is not None:

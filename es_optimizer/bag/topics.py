@@ -11,15 +11,16 @@ from __future__ import annotations
 from es_optimizer.ros import names
 
 
-def _absolute(name: str) -> str:
+def bag_topic(name: str) -> str:
+    """The bag's name of the topic ``name`` (es_optimizer.ros.names) in the root namespace."""
     return "/" + name
 
 
-GENERATION = _absolute(names.GENERATION)
-STATS = _absolute(names.STATS)
-BEST = _absolute(names.BEST)
-STATUS = _absolute(names.EVALUATOR_STATUS)
-FINAL = _absolute(names.FINAL_TEST)
+GENERATION = bag_topic(names.GENERATION)
+STATS = bag_topic(names.STATS)
+BEST = bag_topic(names.BEST)
+STATUS = bag_topic(names.EVALUATOR_STATUS)
+FINAL = bag_topic(names.FINAL_TEST)
 
 #: What each recorded topic carries.
 MSGTYPES = {

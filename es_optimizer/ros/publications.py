@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rclpy.node import Node
@@ -29,6 +29,9 @@ from es_optimizer.storage.outbox import Outbox
 from es_optimizer.storage.run_dir import RunDirectory
 from es_tasks.base import Task
 
+if TYPE_CHECKING:
+    from es_optimizer.bag.recording import Recording
+
 
 class Publications:
     """The run's publishers, its recorder link (when it waits for a recorder) and its run
@@ -43,11 +46,23 @@ class Publications:
                 (names.BEST, Policy, RECENT))}
         self.pub_final = node.create_publisher(FinalTest, names.FINAL_TEST, LATCHED)
         self.recorder: RecorderLink | None = None
-        if config.wait_for_recorder:
+        if config.wait_for_recorder or config.record_in_process:
             outbox = Outbox(run_dir.path / "outbox", run_dir.writes)
             self.recorder = RecorderLink(node, config.run_id, outbox, config.recorder_timeout_s,
                                          spin, self.publishers_by_topic,
-                                         gate.acknowledgement)
+                                         gate.acknowledgement,
+                                         local=self._recording(config, node)
+                                         if config.record_in_process else None)
+
+    @staticmethod
+    def _recording(config: RunConfig, node: Node) -> Recording:
+        """The run's bag written here (``record_in_process``), with the recorder node's
+        defaults but no settle time: a Policy is handed over before its statistics. Imported
+        here: rosbags is ~0.2 s of every other optimizer's start-up."""
+        from es_optimizer.recorder_node import open_recording
+
+        return open_recording({"runs_dir": config.runs_dir, "run_id": config.run_id,
+                               "settle_s": 0.0}, node.get_logger())
 
     def publish(self, topic: str, msg: Any) -> None:
         """Sign and publish one of the run's messages (and note it for the recorder link)."""
@@ -81,5 +96,8 @@ class Publications:
 
     def final_test(self, test: FinalTestRecord) -> None:
         """The run's result: /es/final_test and ``final_test.yaml``."""
-        self.pub_final.publish(self.sign(convert.final_test_msg(test)))
+        msg = self.sign(convert.final_test_msg(test))
+        self.pub_final.publish(msg)
+        if self.recorder is not None:
+            self.recorder.final_test(msg)
         self.run_dir.save_final_test(test)

@@ -2,23 +2,33 @@
 after a crash (:mod:`es_optimizer.storage.outbox`).
 
 Only runs started with ``wait_for_recorder`` (es-evolve, es-experiment: they start the
-recorder, with the run id) use it; a run without a recorder keeps nothing.
+recorder, with the run id) or ``record_in_process`` use it; a run without a recorder keeps
+nothing. With ``record_in_process`` the recorder is a :class:`Recording` in this process (a
+run composed into one process: es-experiment ``--in-process``): each message the run publishes
+is also handed to it, serialized as a recorder node would receive it, and its state is the
+acknowledgement, so nothing of the run's bag crosses DDS and no other run's messages reach it
+(on a study's shared topics a recorder node decodes every run's header to drop the others').
+Its crash safety is the recorder's: the bag in finalised pieces, the outbox re-sent on resume.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from es_interfaces.msg import RecorderAck
+from es_optimizer.bag.topics import bag_topic
 from es_optimizer.dispatch.generation import RunAborted
 from es_optimizer.ros import names, spinning
 from es_optimizer.ros.qos import LATCHED
 from es_optimizer.storage.outbox import Messages, Outbox
+
+if TYPE_CHECKING:
+    from es_optimizer.bag.recording import Recording
 
 
 class RecorderLink:
@@ -27,11 +37,13 @@ class RecorderLink:
     def __init__(self, node: Node, run_id: str, outbox: Outbox, timeout_s: float,
                  spin: Callable[[float], None],
                  publishers: dict[str, tuple[Any, type]],
-                 authentic: Callable[[Any], bool]) -> None:
+                 authentic: Callable[[Any], bool], local: Recording | None = None) -> None:
         """``publishers``: topic -> (publisher, message type) of what is re-sent;
-        ``authentic``: whether an acknowledgement is the recorder's (its signature)."""
-        self.run_id, self.outbox, self.timeout_s, self.spin = run_id, outbox, timeout_s, spin
-        self.publishers, self.authentic = publishers, authentic
+        ``authentic``: whether an acknowledgement is the recorder's (its signature);
+        ``local``: the run's recording in this process, in place of a recorder node."""
+        self.run_id, self.outbox, self.timeout_s = run_id, outbox, timeout_s
+        self.publishers, self.authentic, self.local = publishers, authentic, local
+        self.spin = spin if local is None else self._spin_recording(spin)
         self.log = node.get_logger()
         self.node = node
         self.generation: int | None = None  # latest Generation the recorder wrote
@@ -43,18 +55,41 @@ class RecorderLink:
         self._kept: dict[int, Messages] = {}  # completed, not confirmed by the recorder
         self._kept_on_disk = -1  # latest generation whose batch went to the outbox
         self._latest: tuple[str, bytes] | None = None  # the newest Generation published
-        node.create_subscription(RecorderAck, names.recorded_topic(run_id), self._on_ack,
-                                 LATCHED)
+        if local is None:
+            node.create_subscription(RecorderAck, names.recorded_topic(run_id), self._on_ack,
+                                     LATCHED)
+        else:
+            self._acknowledged_by_recording()
 
     def _on_ack(self, msg: RecorderAck) -> None:
         if msg.run_id != self.run_id or not self.authentic(msg):
             return
-        fresh = self.heard and msg.generation < 0  # a recorder (re)started during the run
+        self._acknowledged(int(msg.generation), int(msg.completed))
+
+    def _acknowledged_by_recording(self) -> None:
+        assert self.local is not None
+        written = self.local.last_generation
+        self._acknowledged(-1 if written is None else written, self.local.completed)
+
+    def _spin_recording(self, spin: Callable[[float], None]) -> Callable[[float], None]:
+        """``spin``, then the local recording's timers (a piece due once its interval has
+        passed): what a recorder node does between its callbacks."""
+        def spin_and_poll(seconds: float) -> None:
+            spin(seconds)
+            assert self.local is not None
+            self.local.poll(time.time_ns())
+            self._acknowledged_by_recording()
+        return spin_and_poll
+
+    def _acknowledged(self, generation: int, completed: int) -> None:
+        """The recorder has written Generation ``generation`` and has every generation up to
+        ``completed`` on disk."""
+        fresh = self.heard and generation < 0  # a recorder (re)started during the run
         self.heard = True
         before = self.completed
-        self.generation, self.completed = int(msg.generation), int(msg.completed)
-        for generation in [g for g in self._kept if g <= self.completed]:
-            del self._kept[generation]
+        self.generation, self.completed = generation, completed
+        for kept in [g for g in self._kept if g <= self.completed]:
+            del self._kept[kept]
         if self.completed > before:
             self.outbox.drop_through(self.completed)
         if fresh:
@@ -79,6 +114,13 @@ class RecorderLink:
     def _publish(self, topic: str, data: bytes) -> None:
         publisher, msg_type = self.publishers[topic]
         publisher.publish(deserialize_message(data, msg_type))
+        self._record(topic, data)
+
+    def _record(self, topic: str, data: bytes) -> None:
+        """Hand a message to the local recording (if any), and take in what it then holds."""
+        if self.local is not None:
+            self.local.feed(bag_topic(topic), data, time.time_ns())
+            self._acknowledged_by_recording()
 
     def _check_deadline(self, what: str, deadline: float) -> None:
         if time.monotonic() > deadline:
@@ -104,6 +146,7 @@ class RecorderLink:
             if self._first is None:
                 self._first = generation
         self._sent.setdefault(generation, []).append((topic, data))
+        self._record(topic, data)
 
     def holds_first_generation(self, generation: int) -> bool:
         """Whether ``generation``, the first this process publishes, must stay open: the next
@@ -132,6 +175,16 @@ class RecorderLink:
 
     # --- start and end -------------------------------------------------------------------
 
+    def final_test(self, msg: Any) -> None:
+        """The run's result, published on its latched topic (a recorder node hears it there;
+        the local recording is handed it, and writes it at once)."""
+        self._record(names.FINAL_TEST, serialize_message(msg))
+
+    def close(self) -> None:
+        """Finalise the local recording's open piece (a recorder node closes its own)."""
+        if self.local is not None:
+            self.local.close()
+
     def resend(self, next_generation: int) -> int:
         """On resume: re-send the checkpointed generations the recorder has not confirmed,
         before anything else; returns how many."""
@@ -145,6 +198,9 @@ class RecorderLink:
     def wait_on_disk(self, generation: int) -> bool:
         """At the end of the run: wait until the recorder has every generation up to
         ``generation`` on disk; False if it has not within the timeout."""
+        if self.local is not None:  # nothing to wait for but the open piece
+            self.local.flush(time.time_ns())
+            self._acknowledged_by_recording()
         deadline = time.monotonic() + min(2.0, self.timeout_s)
         spinning.spin_until(self.node, max(0.0, deadline - time.monotonic()),
                             lambda: self.completed >= generation)

@@ -78,6 +78,10 @@ PARAMETERS: list[ParamSpec] = [
               "nodes: for episodes so cheap that messages cost more than they carry (the long "
               "double pole: es-experiment --in-process runs one run per core); same results "
               "(docs/speed.md)"),
+    ParamSpec("record_in_process", False, "write the run's bag in the optimizer's own process "
+              "(<runs_dir>/<run_id>/bag, as a recorder node would, as crash-safe) instead of "
+              "waiting for a recorder node: a run composed into one process, with "
+              "evaluate_in_process (es-experiment --in-process)"),
 ]
 
 #: Most generations in flight: each holds a copy of the algorithm's state for its checkpoint.
@@ -139,6 +143,7 @@ class RunConfig:
     pipeline_depth: int = 1
     checkpoint_interval_s: float = 1.0
     evaluate_in_process: bool = False
+    record_in_process: bool = False
     centre_after_update: bool = False
     post_eval_feeds_normaliser: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
@@ -279,6 +284,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         pipeline_depth=int(values["pipeline_depth"]),
         checkpoint_interval_s=float(values["checkpoint_interval_s"]),
         evaluate_in_process=bool(values["evaluate_in_process"]),
+        record_in_process=bool(values["record_in_process"]),
         centre_after_update=bool(unset_or("centre_after_update", chosen.centre_after_update)),
         post_eval_feeds_normaliser=bool(unset_or("post_eval_feeds_normaliser",
                                                  chosen.post_eval_feeds_normaliser)),

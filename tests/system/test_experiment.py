@@ -71,12 +71,13 @@ def test_two_runs_at_once_on_one_pool_equal_the_runs_made_alone(study, one_at_a_
 def test_runs_evaluated_in_their_own_optimizers_equal_the_runs_served_by_a_pool(
         study, one_at_a_time, tmp_path):
     """--in-process: no evaluator pool, a run per core, each optimizer evaluating its own
-    candidates; every run is the one the pool gave."""
+    candidates and writing its own bag; every run is the one the pool gave."""
     result = experiment(study, tmp_path, "--parallel", "2", pool=("--in-process",))
     assert result.returncode == 0, result.stdout + result.stderr
     assert "each run evaluates in its own optimizer" in result.stdout
     assert "4/4 runs done" in result.stdout
     assert not list((tmp_path / "tiny" / "logs").glob("*evaluator*"))
+    assert not list((tmp_path / "tiny" / "runs").glob("*/logs/recorder.log")), "one process"
     assert_same_runs(tmp_path / "tiny", one_at_a_time)
     both = experiment(study, tmp_path, "--dry-run", pool=("--in-process", "--evaluators", "2"))
     assert both.returncode == 2

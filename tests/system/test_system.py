@@ -123,13 +123,24 @@ def test_optimizer_killed_and_resumed(tmp_path, reference):
     assert_same_run(read_run(system.runs / "resume/bag"), reference)
 
 
-def test_a_run_evaluated_in_its_own_optimizer_is_the_same_run(tmp_path, reference):
+#: A run evaluated in its optimizer, recorded by a recorder node or (``record_in_process``) by
+#: the optimizer itself: a run composed into one process, es-experiment --in-process's.
+RECORDED_HERE = pytest.mark.parametrize("recorded_here", [False, True],
+                                        ids=["recorder_node", "record_in_process"])
+
+
+@RECORDED_HERE
+def test_a_run_evaluated_in_its_own_optimizer_is_the_same_run(tmp_path, reference,
+                                                              recorded_here):
     """evaluate_in_process: no evaluator node, the same generations, best policy and final
-    test; an evaluator that asks for work is told the run needs none."""
+    test; an evaluator that asks for work is told the run needs none. Recorded in the
+    optimizer's own process, the bag is the one a recorder node writes."""
     system = System(tmp_path, isolated_ros_env())
-    params = system.params(**RECORDED_RUN, run_id="here", evaluate_in_process=True)
+    params = system.params(**RECORDED_RUN, run_id="here", evaluate_in_process=True,
+                           record_in_process=recorded_here)
     try:
-        system.recorder()
+        if not recorded_here:
+            system.recorder()
         opt = system.optimizer(params)
         system.wait_for(opt, "evaluating in this process")
         assert system.finish(opt) == 0, system.log(opt)
@@ -141,13 +152,19 @@ def test_a_run_evaluated_in_its_own_optimizer_is_the_same_run(tmp_path, referenc
     assert [row.evaluators_alive for row in run.rows] == [0] * len(GENERATIONS)
 
 
-def test_a_run_evaluated_in_its_optimizer_resumes_exactly_after_sigkill(tmp_path, reference):
+@RECORDED_HERE
+def test_a_run_evaluated_in_its_optimizer_resumes_exactly_after_sigkill(tmp_path, reference,
+                                                                       recorded_here):
     """SIGKILLed mid-run with checkpoints a second apart, resumed with the recorder still
-    recording: the generations since the checkpoint are done again and the bag is the run's."""
+    recording: the generations since the checkpoint are done again and the bag is the run's.
+    Recorded in the optimizer's process, the kill tears the bag's open piece too: the resumed
+    run repairs it and re-sends what the bag lacks from its outbox."""
     system = System(tmp_path, isolated_ros_env())
-    params = system.params(**RECORDED_RUN, run_id="here_resume", evaluate_in_process=True)
+    params = system.params(**RECORDED_RUN, run_id="here_resume", evaluate_in_process=True,
+                           record_in_process=recorded_here)
     try:
-        system.recorder()
+        if not recorded_here:
+            system.recorder()
         first = system.optimizer(params, name="optimizer_first")
         system.wait_for(first, "gen     2")
         first.send_signal(signal.SIGKILL)
