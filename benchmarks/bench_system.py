@@ -5,9 +5,10 @@ For a params file (default: HalfCheetah, popsize 40) it runs G generations twice
       conclude → post-evaluate, the very code the nodes run, without any middleware;
   (b) an optimizer node and N evaluator nodes (separate processes, real DDS, localhost),
       or, with ``--in-process``, an optimizer node evaluating in its own process
-      (``evaluate_in_process``) and no evaluator: then the wall time of a generation outside
-      its evaluation, measured in the node itself, is what the node adds to the loop
-      (publications, statistics, files).
+      (``evaluate_in_process``) and writing its own bag (``record_in_process``), no other
+      node: es-experiment --in-process's run. Then the wall time of a generation outside its
+      evaluation, measured in the node itself, is what the node adds to the loop
+      (publications, the bag, statistics, files).
 It prints the speed-up (a)/(b) over the generations after the first two (warm-up: JIT
 caches, noise tables, simulator start-up), the share of (b)'s wall time not spent inside
 evaluation, 1 − Σ eval_seconds / (N · Σ wall), and the CPU the optimizer and the recorder
@@ -80,22 +81,24 @@ def _in_process(values: dict, generations: int) -> tuple[list[float], list[tuple
 def distributed(params_path: Path, overrides: dict[str, str], generations: int,
                 evaluators: int, family: str) -> tuple[list[dict], dict[str, CpuTrace]]:
     """Per-generation rows (from the recorded bag) of the same run done by an optimizer node,
-    ``evaluators`` evaluator nodes and a recorder, and the CPU traces of the optimizer and
-    the recorder processes."""
+    ``evaluators`` evaluator nodes and a recorder (none with ``evaluate_in_process``: the
+    optimizer records its run), and the CPU traces of the optimizer and the recorder."""
     runs = Path(tempfile.mkdtemp(prefix="bench_system_"))
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 200)), PYTHONUNBUFFERED="1")
-    nodes = [f"es_evaluators.{family}_evaluator"] * evaluators
-    recorder = ["es_optimizer.recorder_node", "--ros-args", "-p", f"runs_dir:={runs}",
-                "-p", "run_id:=bench"]
+    here = overrides.get("evaluate_in_process") == "true"
+    commands = [[f"es_evaluators.{family}_evaluator"]] * evaluators
+    if not here:
+        commands.insert(0, ["es_optimizer.recorder_node", "--ros-args", "-p",
+                            f"runs_dir:={runs}", "-p", "run_id:=bench"])
     procs = [subprocess.Popen([sys.executable, "-m", *command], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for command in [recorder, *([n] for n in nodes)]]
-    traces = {"recorder": CpuTrace(procs[0].pid)}
+             for command in commands]
+    traces = {} if here else {"recorder": CpuTrace(procs[0].pid)}
     args = ["--params-file", str(params_path)]
+    recording = {"record_in_process": "true"} if here else {"wait_for_recorder": "true"}
     for name, value in {**overrides, "max_generations": str(generations), "run_id": "bench",
-                        "runs_dir": str(runs), "log_interval_s": "1000",
-                        "wait_for_recorder": "true"}.items():
+                        "runs_dir": str(runs), "log_interval_s": "1000", **recording}.items():
         args += parameter_override(name, value)
     try:
         optimizer = subprocess.Popen([sys.executable, "-m", "es_optimizer.optimizer_node",
