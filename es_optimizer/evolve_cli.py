@@ -135,7 +135,7 @@ def _die_with_parent(parent: int | None = None) -> None:
         os._exit(1)
 
 
-def _die_with_this_process() -> Callable[[], None]:
+def die_with_this_process() -> Callable[[], None]:
     """The ``preexec_fn`` of every child this process starts: :func:`_die_with_parent`, told
     this process's pid before the fork."""
     return functools.partial(_die_with_parent, os.getpid())
@@ -145,7 +145,7 @@ def start_logged(command: list[str], env: dict[str, str], log: Path) -> subproce
     """Start ``command`` with its output appended to ``log`` (the child keeps the file)."""
     with open(log, "a") as out:
         return subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                preexec_fn=_die_with_this_process())
+                                preexec_fn=die_with_this_process())
 
 
 def stop(processes: list[subprocess.Popen]) -> None:
@@ -350,7 +350,7 @@ def replay_best(run_dir: Path, seconds: float) -> None:
     command = [sys.executable, "-m", "es_optimizer.replay_cli", str(run_dir),
                "--seconds", repr(seconds)]
     try:
-        rc = subprocess.run(command, preexec_fn=_die_with_this_process()).returncode
+        rc = subprocess.run(command, preexec_fn=die_with_this_process()).returncode
     except Stopped:
         print("es-evolve: replay interrupted; the run itself is complete", flush=True)
         return
@@ -422,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, value in overrides.items():
             ros_args += parameter_override(name, value)
         optimizer = subprocess.Popen(node_command("es_optimizer.optimizer_node", ros_args),
-                                     env=env, preexec_fn=_die_with_this_process())
+                                     env=env, preexec_fn=die_with_this_process())
         rc = supervise(optimizer, recorder, evaluators, logs, hint,
                        remote_evaluators=args.network, family=family)
     except Stopped as stopped:

@@ -8,9 +8,10 @@ depend on which others share the pool. The next run starts when one is about to 
 (:data:`EARLY_START_S`), so that its start-up does not leave the pool idle. Everything lands
 in ``studies/<name>/runs/<run_id>/``. With ``--in-process`` there is no pool: each run's
 optimizer evaluates its own candidates (``evaluate_in_process``) and writes its own bag
-(``record_in_process``): a run is one process, a run per core as the authors ran them, for
-tasks whose episodes are cheaper than the messages that carry them (the long double pole); the
-results and the bags are the same.
+(``record_in_process``), a run per core as the authors ran them, for tasks whose episodes are
+cheaper than the messages that carry them (the long double pole); each core has a run host
+(es_optimizer.run_host) that takes one run after another, keeping its imports and compiled
+kernels. The results and the bags are the same.
 
 Run again after an interruption (Ctrl-C, or SIGKILL of this process: its children follow it)
 and it skips the finished runs and resumes the interrupted ones from their checkpoints — except
@@ -52,6 +53,7 @@ from es_optimizer.evolve_cli import (
 )
 from es_optimizer.ppo.options import ALGORITHM as PPO
 from es_optimizer.ros.foreign import use_own_ros
+from es_optimizer.study.run_hosts import HostPool, RunHost
 from es_optimizer.study.spec import RunSpec, Study, StudyError, load_study, shard
 from es_optimizer.study.status import RunInput, StatusPage
 
@@ -67,10 +69,6 @@ STATUS_INTERVAL_S = 10.0
 #: and the first one's end (its last acknowledgement, its processes stopping: ~3 s) overlap
 #: instead of leaving the pool idle between them.
 EARLY_START_S = 10.0
-#: The same for ``--in-process`` runs: one process each, which starts in ~2.5 s (imports, the
-#: kernels' cache) and ends as its last generation does (its bag is its own); started 10 s
-#: early, three runs shared two cores for 10 s and the study's last run ended alone.
-EARLY_START_IN_PROCESS_S = 3.0
 
 
 @dataclass
@@ -125,11 +123,12 @@ def resumable(spec: RunSpec) -> bool:
 
 
 def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str],
-              in_process: bool = False) -> Running:
-    """Start ``spec``'s recorder and optimizer, or (``in_process``) its optimizer alone,
-    evaluating its own candidates and writing its own bag: a new run, or the interrupted one
-    resumed from its checkpoint, or — for an algorithm that cannot resume — the interrupted
-    one started again from nothing (its partial directory would hold a second run's bag)."""
+              host: RunHost | None = None) -> Running:
+    """Start ``spec``'s recorder and optimizer processes, or (``--in-process``) its optimizer
+    alone on a free run ``host``, evaluating its own candidates and writing its own bag: a new
+    run, or the interrupted one resumed from its checkpoint, or — for an algorithm that cannot
+    resume — the interrupted one started again from nothing (its partial directory would hold
+    a second run's bag)."""
     run_dir = runs_dir / spec.run_id
     resume = run_state(run_dir) == "partial"
     if resume and not resumable(spec):
@@ -139,19 +138,20 @@ def start_run(spec: RunSpec, runs_dir: Path, env: dict[str, str],
         resume = False
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    recorder = None if in_process else start_logged(node_command(
+    recorder = None if host is not None else start_logged(node_command(
         "es_optimizer.recorder_node", ["-p", f"runs_dir:={runs_dir}", "-p",
                                        f"run_id:={spec.run_id}"]), env, logs / "recorder.log")
     ros_args = ["--params-file", str(spec.params_file)]
     values = {**spec.overrides, "run_id": spec.run_id, "runs_dir": str(runs_dir),
               "wait_for_recorder": True, "resume": resume, "log_interval_s": 5.0}
-    if in_process:
+    if host is not None:
         values.update(evaluate_in_process=True, record_in_process=True, wait_for_recorder=False)
     for name, value in values.items():
         ros_args += parameter_override(name, value)
     log = logs / "optimizer.log"
     log_start = log.stat().st_size if log.is_file() else 0
-    optimizer = start_logged(node_command("es_optimizer.optimizer_node", ros_args), env, log)
+    optimizer = (host.submit(ros_args, log) if host is not None else
+                 start_logged(node_command("es_optimizer.optimizer_node", ros_args), env, log))
     return Running(spec, optimizer, recorder, log, time.monotonic(), resume,
                    log_start)
 
@@ -169,9 +169,9 @@ def progress_of(log: Path, start: int = 0) -> tuple[float, float]:
     return (float(found[-1][0]), float(found[-1][1])) if found else (0.0, 0.0)
 
 
-def ending_soon(run: Running, now: float, early_s: float = EARLY_START_S) -> bool:
-    """Whether ``run`` is expected to end within ``early_s`` at the pace its progress lines
-    show this sitting."""
+def ending_soon(run: Running, now: float) -> bool:
+    """Whether ``run`` is expected to end within :data:`EARLY_START_S` at the pace its
+    progress lines show this sitting."""
     used, budget = progress_of(run.log, run.log_start)
     if used <= 0 or budget <= 0:
         return False  # no progress line yet
@@ -182,7 +182,7 @@ def ending_soon(run: Running, now: float, early_s: float = EARLY_START_S) -> boo
     used0, since = run.first_progress
     if used <= used0:
         return False  # no pace yet
-    return (now - since) * (budget - used) / (used - used0) < early_s
+    return (now - since) * (budget - used) / (used - used0) < EARLY_START_S
 
 
 def start_pools(families: set[str], count: int, env: dict[str, str],
@@ -213,25 +213,20 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
     clean_shared_memory("es-experiment")
     families = {family_of_params(r.params_file) for r in todo}
     pool = [] if in_process else start_pools(families, evaluators, env, study_dir / "logs")
-    served = ("each run evaluates in its own optimizer (--in-process)" if in_process else
+    hosts = HostPool(parallel, env, study_dir / "logs") if in_process else None
+    served = (f"each run evaluates in its own optimizer (--in-process), on {parallel} run "
+              f"host(s)" if in_process else
               f"{evaluators} evaluator(s) per family {sorted(families)}")
     print(f"es-experiment: {served} on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}; logs in "
           f"{study_dir / 'logs'}", flush=True)
     pending, running, failed, done = list(todo), [], [], len(runs) - len(todo)
     ending: list[Ending] = []  # optimizer exited, recorder finishing its bag
     t0, last = time.monotonic(), -1e9
-    early_s = EARLY_START_IN_PROCESS_S if in_process else EARLY_START_S
     status = LiveStatus(StatusPage(study_dir, study.name), runs_dir, runs)
     print(f"es-experiment: live status in {status.page.path}", flush=True)
     try:
         while pending or running or ending:
             changed = False
-            now = time.monotonic()
-            while pending and sum(not ending_soon(r, now, early_s)
-                                  for r in running) < parallel:
-                running.append(start_run(pending.pop(0), runs_dir, env, in_process))
-                changed = True
-            time.sleep(POLL_S)
             for run in list(running):
                 rc = run.optimizer.poll()
                 if rc is None:
@@ -253,21 +248,35 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
                     print(f"es-experiment: run {end.run.spec.run_id} failed (exit {end.rc}); "
                           f"see {end.run.log}", flush=True)
             now = time.monotonic()
+            if hosts is not None:  # a run per free host, which has started already
+                while pending and (host := hosts.free_host()) is not None:
+                    running.append(start_run(pending.pop(0), runs_dir, env, host))
+                    changed = True
+            while (hosts is None and pending
+                   and sum(not ending_soon(r, now) for r in running) < parallel):
+                running.append(start_run(pending.pop(0), runs_dir, env))
+                changed = True
             if now - last >= log_interval_s:
                 last = now
                 print(status_line(runs_dir, runs, running, done, failed, now - t0), flush=True)
             if changed or now - status.written >= status_interval_s:
                 status.write(running, failed,
                              status_line(runs_dir, runs, running, done, failed, now - t0))
+            time.sleep(POLL_S)
     except KeyboardInterrupt:
         print("\nes-experiment: interrupted; run the same command again to resume",
               flush=True)
-        recorders = [r.recorder for r in running] + [e.run.recorder for e in ending]
-        stop([r.optimizer for r in running] + [r for r in recorders if r is not None] + pool)
+        if hosts is not None:
+            stop(hosts.processes())  # a host's run in progress checkpoints, then it ends
+        else:
+            stop([r.optimizer for r in running] + [r.recorder for r in running]
+                 + [e.run.recorder for e in ending] + pool)
         status.write(running, failed, "interrupted; run the same command again to resume",
                      final=True)
         return 130
     stop(pool)
+    if hosts is not None:
+        hosts.close(STOP_GRACE_S)
     line = status_line(runs_dir, runs, [], done, failed, time.monotonic() - t0)
     status.write([], failed, line, final=True)
     print(line, flush=True)
@@ -351,9 +360,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="at most this many replications per problem (reduced studies)")
     parser.add_argument("--parallel", type=int, default=os.cpu_count() or 1,
                         help="runs at once (default: one per core); the next run starts "
-                        f"when one is expected to end within {EARLY_START_S:g} s "
-                        f"({EARLY_START_IN_PROCESS_S:g} s with --in-process), so that its "
-                        "start-up overlaps that end")
+                        f"when one is expected to end within {EARLY_START_S:g} s, so that its "
+                        "start-up overlaps that end (with --in-process: as soon as a run "
+                        "host, one per run at once, is free)")
     parser.add_argument("--evaluators", type=int, default=None,
                         help="evaluator processes per simulator family (default: one per core)")
     parser.add_argument("--in-process", action="store_true",

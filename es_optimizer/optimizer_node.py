@@ -82,8 +82,11 @@ def open_driver(config: RunConfig, task: Task, run_dir: RunDirectory,
 class OptimizerNode(BoundedNode):
     """Publishers, services and the generation loop around one run driver."""
 
-    def __init__(self) -> None:
-        super().__init__("optimizer", automatically_declare_parameters_from_overrides=True)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        """``cli_args``: this node's own ROS arguments (``--params-file``, ``-p``), in place of
+        the process's (a run host runs one optimizer node after another)."""
+        super().__init__("optimizer", automatically_declare_parameters_from_overrides=True,
+                         cli_args=cli_args, use_global_arguments=cli_args is None)
         self.config, self.task = configure(declare_parameters(self, PARAMETERS))
         config, run_id, log, warn = (self.config, self.config.run_id, self.get_logger().info,
                                      self.get_logger().warning)
@@ -262,17 +265,31 @@ class OptimizerNode(BoundedNode):
             self.driver.close()
         if getattr(self, "out", None) is not None and self.out.recorder is not None:
             self.out.recorder.close()  # a bag written here: its open piece finalised
+        if getattr(self, "_run_lock", None) is not None:
+            self._run_lock.close()  # the run is free for another optimizer (a run host's next)
         super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        dds.init(args=argv if argv is not None else sys.argv)
+    except RCLError as exc:  # e.g. a --params-file rcl cannot parse
+        print(f"optimizer: cannot start: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    return run_optimizer()
+
+
+def run_optimizer(cli_args: list[str] | None = None, shut_down: bool = True) -> int:
+    """One run's optimizer node from creation to teardown; its exit code: 0 finished, 2 a
+    refused configuration, 3 aborted, 130 stopped by a signal. ``cli_args``: the node's own
+    ROS arguments (default: the process's); ``shut_down``: rclpy with it (not in a run host,
+    whose next run uses the same context)."""
     node = None
     try:
         try:
-            dds.init(args=argv if argv is not None else sys.argv)
+            node = OptimizerNode(cli_args)
         except RCLError as exc:  # e.g. a --params-file rcl cannot parse
             raise ConfigError(f"cannot start: {str(exc).splitlines()[0]}") from exc
-        node = OptimizerNode()
         try:
             node.run()
             node.run_dir.writes.close()
@@ -296,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.run_dir.writes.close(raise_failure=False)  # SIGINT too: nothing queued lost
-        spinning.tear_down(node)
+        spinning.tear_down(node, shut_down=shut_down)
 
 
 if __name__ == "__main__":

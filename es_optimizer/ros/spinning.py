@@ -131,7 +131,8 @@ def endpoints(node: Node) -> int:
                                             node.services, node.clients))
 
 
-def tear_down(node: Node | None, seconds: float | None = None) -> None:
+def tear_down(node: Node | None, seconds: float | None = None,
+              shut_down: bool = True) -> None:
     """Destroy ``node`` (if any) and shut rclpy down; if that takes over ``seconds`` (default
     :data:`TEARDOWN_S` and :data:`TEARDOWN_PER_ENDPOINT_S` for each of its endpoints), print
     every thread's stack on stderr and end the process with exit code 1.
@@ -140,15 +141,21 @@ def tear_down(node: Node | None, seconds: float | None = None) -> None:
     SIGKILLed es-evolve runs, the evaluator spun in ``DomainParticipant::set_listener`` under
     ``rmw_destroy_node``, holding the GIL, so no Python timer could run. faulthandler's
     watchdog is a C thread that needs no GIL. Whatever a node must save is saved before this
-    is called (the bag closed, the run directory's writes flushed).
+    is called (the bag closed, the run directory's writes flushed). ``shut_down``: rclpy's
+    context too (False: the process goes on with another node; the node's executor goes).
     """
     if seconds is None:
         seconds = TEARDOWN_S + TEARDOWN_PER_ENDPOINT_S * (0 if node is None else endpoints(node))
     faulthandler.dump_traceback_later(seconds, exit=True)
     try:
         if node is not None:
+            executor = getattr(node, "_es_executor", None)
+            if executor is not None and not shut_down:
+                executor.remove_node(node)
+                executor.shutdown()
             node.destroy_node()
-        rclpy.try_shutdown()
+        if shut_down:
+            rclpy.try_shutdown()
     finally:
         faulthandler.cancel_dump_traceback_later()
 

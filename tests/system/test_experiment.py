@@ -123,6 +123,53 @@ def test_sigkill_then_resume_finishes_without_redoing_finished_runs(study, one_a
     assert_same_runs(out, one_at_a_time)
 
 
+def test_an_in_process_study_sigkilled_mid_run_stops_its_run_hosts_and_resumes_exactly(
+        tmp_path):
+    """--in-process runs each run on a run host (one process per core, a run after another):
+    a SIGKILL of es-experiment in the second run of a host stops the host (its run
+    checkpoints), and the study run again resumes that run and gives the runs made without
+    the kill."""
+    study = tmp_path / "longer.yaml"
+    study.write_text(double_pole_study("longer", seeds=1, total_steps=1_000_000,
+                                       final_test_episodes=5))
+    runs = ["double_pole-openai_es-base-s1", "double_pole-snes-base-s1"]
+    whole = experiment(study, tmp_path / "whole", "--parallel", "1", pool=("--in-process",))
+    assert whole.returncode == 0, whole.stdout + whole.stderr
+    out = tmp_path / "killed" / "longer"
+    proc = subprocess.Popen([sys.executable, "-m", "es_optimizer.experiment_cli", str(study),
+                             "--studies-dir", str(tmp_path / "killed"), "--in-process",
+                             "--parallel", "1"], cwd=REPO, env=isolated_ros_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    second_log = out / "runs" / runs[1] / "logs" / "optimizer.log"
+    deadline = time.monotonic() + 180
+    while not (second_log.is_file() and "gen     0" in second_log.read_text()):
+        assert time.monotonic() < deadline and proc.poll() is None, "second run never began"
+        time.sleep(0.05)
+    hosts = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                           text=True).stdout.split()
+    assert len(hosts) == 1, hosts  # --parallel 1: one host ran the first run, runs the second
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 20
+    while any(os.path.exists(f"/proc/{pid}") for pid in hosts) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(os.path.exists(f"/proc/{pid}") for pid in hosts), "a host outlived it"
+    assert (out / "runs" / runs[0] / "complete.yaml").is_file()
+    assert not (out / "runs" / runs[1] / "complete.yaml").exists(), "killed too late"
+    assert "interrupted; resume with" in second_log.read_text()
+    again = experiment(study, tmp_path / "killed", "--parallel", "1", pool=("--in-process",))
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "1 already done, 1 to run (1 to resume)" in again.stdout
+    for run_id in runs:
+        x = read_run(out / "runs" / run_id / "bag")
+        y = read_run(tmp_path / "whole" / "longer" / "runs" / run_id / "bag")
+        assert x.generations == y.generations and x.generations, run_id
+        for g in x.generations:
+            np.testing.assert_array_equal(x.fitness[g], y.fitness[g], err_msg=run_id)
+        np.testing.assert_array_equal(x.final_test.episode_returns,
+                                      y.final_test.episode_returns)
+
+
 def test_report_has_the_tables_and_plotted_curves(one_at_a_time, tmp_path):
     result = subprocess.run([sys.executable, "-m", "es_optimizer.report_cli",
                              str(one_at_a_time), "--out", str(tmp_path)],
