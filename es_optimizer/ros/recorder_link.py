@@ -84,7 +84,9 @@ class RecorderLink:
     def _acknowledged(self, generation: int, completed: int) -> None:
         """The recorder has written Generation ``generation`` and has every generation up to
         ``completed`` on disk."""
-        fresh = self.heard and generation < 0  # a recorder (re)started during the run
+        # a recorder node (re)started during the run (a local recording never restarts: before
+        # its first Generation of this process it reports -1 too)
+        fresh = self.local is None and self.heard and generation < 0
         self.heard = True
         before = self.completed
         self.generation, self.completed = generation, completed
