@@ -53,7 +53,10 @@ from es_tasks import task_for  # noqa: E402
 PARAMS = REPO / "params/double_pole.yaml"
 PROBLEM = "double_pole"
 #: What the per-process CPU sampler looks for in a process's command line.
-ROLES = {"optimizer": "es_optimizer.optimizer_node", "recorder": "es_optimizer.recorder_node"}
+ROLES = {"optimizer": "es_optimizer.optimizer_node", "recorder": "es_optimizer.recorder_node",
+         "run host": "es_optimizer.run_host"}
+#: Seconds between the sampler's scans of /proc (each scan costs CPU the study lacks).
+SAMPLE_S = 0.5
 
 
 def run_overrides(steps: int) -> dict:
@@ -116,12 +119,14 @@ class CpuSampler(threading.Thread):
         self.session = session
         self.seen: dict[tuple[str, int], float] = {}
         self.stop = threading.Event()
+        self.own_cpu = 0.0  # what the scans cost (the study's processes lacked it)
 
     def run(self) -> None:
-        while not self.stop.wait(0.2):
+        while not self.stop.wait(SAMPLE_S):
             for entry in Path("/proc").iterdir():
                 if entry.name.isdigit():
                     self._sample(entry)
+            self.own_cpu = time.thread_time()
 
     def _sample(self, entry: Path) -> None:
         try:
@@ -212,9 +217,11 @@ def main() -> None:
               f"(target >= 1.6 on 2 cores); fitness identical to one process: "
               f"{fitness == base_fitness}")
         for role in ROLES:
-            print(f"    {role} CPU per generation: {1000 * cpu.total(role) / generations:6.2f}"
-                  f" ms ({cpu.total(role):.1f} s over {generations} generations, start-up "
-                  f"included)")
+            if cpu.total(role) > 0:
+                print(f"    {role} CPU per generation: "
+                      f"{1000 * cpu.total(role) / generations:6.2f} ms ({cpu.total(role):.1f} "
+                      f"s over {generations} generations, start-up included)")
+        print(f"    (this benchmark's CPU sampler: {cpu.own_cpu:.1f} s)")
 
 
 if __name__ == "__main__":

@@ -17,9 +17,17 @@ significant" instead of presenting "not significant" as a finding.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
-from scipy import stats
+
+
+def _scipy_stats() -> ModuleType:
+    """scipy.stats, imported when a statistic is computed: ~0.8 s that es-experiment's start
+    (whose status page shares the report's modules) would otherwise pay before any run."""
+    from scipy import stats
+
+    return stats
 
 CONFIDENCE = 0.90
 ALPHA = 0.05
@@ -66,7 +74,7 @@ def bootstrap_band(curves: list[tuple[np.ndarray, np.ndarray]], points: int = 10
     low, high = mean.copy(), mean.copy()
     varying = values.std(axis=0) > 0
     if varying.any():
-        result = stats.bootstrap((values[:, varying],), np.mean, axis=0,
+        result = _scipy_stats().bootstrap((values[:, varying],), np.mean, axis=0,
                                  confidence_level=CONFIDENCE, n_resamples=resamples,
                                  method="percentile", random_state=rng)
         low[varying] = result.confidence_interval.low
@@ -97,7 +105,7 @@ def smallest_p(n1: int, n2: int) -> float:
     if n1 < 1 or n2 < 1:
         return 1.0
     a, b = np.arange(n1, dtype=np.float64), np.arange(n1, n1 + n2, dtype=np.float64)
-    return float(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
+    return float(_scipy_stats().mannwhitneyu(a, b, alternative="two-sided").pvalue)
 
 
 def can_be_significant(n1: int, n2: int, comparisons: int) -> bool:
@@ -112,7 +120,7 @@ def mann_whitney(a: np.ndarray, b: np.ndarray, comparisons: int) -> Comparison:
     if np.all(a == a[0]) and np.all(b == a[0]):
         p, u = 1.0, len(a) * len(b) / 2  # one constant on both sides: no evidence (scipy: NaN)
     else:
-        result = stats.mannwhitneyu(a, b, alternative="two-sided")
+        result = _scipy_stats().mannwhitneyu(a, b, alternative="two-sided")
         p, u = float(result.pvalue), float(result.statistic)
     corrected = min(1.0, p * comparisons)
     return Comparison(p, corrected, corrected < ALPHA, u < len(a) * len(b) / 2,
