@@ -252,10 +252,10 @@ def execute(study: Study, runs: list[RunSpec], study_dir: Path, parallel: int,
                 while pending and (host := hosts.free_host()) is not None:
                     running.append(start_run(pending.pop(0), runs_dir, env, host))
                     changed = True
-            while (hosts is None and pending
-                   and sum(not ending_soon(r, now) for r in running) < parallel):
-                running.append(start_run(pending.pop(0), runs_dir, env))
-                changed = True
+            else:
+                while pending and sum(not ending_soon(r, now) for r in running) < parallel:
+                    running.append(start_run(pending.pop(0), runs_dir, env))
+                    changed = True
             if now - last >= log_interval_s:
                 last = now
                 print(status_line(runs_dir, runs, running, done, failed, now - t0), flush=True)

@@ -180,7 +180,8 @@ class RecorderLink:
     def final_test(self, msg: Any) -> None:
         """The run's result, published on its latched topic (a recorder node hears it there;
         the local recording is handed it, and writes it at once)."""
-        self._record(names.FINAL_TEST, serialize_message(msg))
+        if self.local is not None:
+            self._record(names.FINAL_TEST, serialize_message(msg))
 
     def close(self) -> None:
         """Finalise the local recording's open piece (a recorder node closes its own)."""
