@@ -7,11 +7,13 @@ For a params file (default: HalfCheetah, popsize 40) it runs G generations twice
       or, with ``--in-process``, an optimizer node evaluating in its own process
       (``evaluate_in_process``) and writing its own bag (``record_in_process``), no other
       node: es-experiment --in-process's run. Then the wall time of a generation outside its
-      evaluation, measured in the node itself, is what the node adds to the loop
-      (publications, the bag, statistics, files).
+      evaluation, measured in the node itself, less the same in (a) (the loop's planning,
+      conclusion and statistics), is what the node adds to the loop (publications, the bag,
+      the files).
 It prints the speed-up (a)/(b) over the generations after the first two (warm-up: JIT
-caches, noise tables, simulator start-up), the share of (b)'s wall time not spent inside
-evaluation, 1 − Σ eval_seconds / (N · Σ wall), and the CPU the optimizer and the recorder
+caches, noise tables, simulator start-up; (b)'s wall time from the generations' stamps),
+the share of (b)'s wall time not spent inside evaluation, 1 − Σ eval_seconds / (N · wall),
+and the CPU the optimizer and the recorder
 processes spent per generation over those generations (from /proc, between the generations'
 stamps: start-up left out). Both runs must give the same fitness
 (best and mean of every generation), which the script checks. No assertion on time: the
@@ -61,8 +63,10 @@ def values_of(params: dict, overrides: dict[str, str]) -> dict:
     return values
 
 
-def in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[float, float]]]:
-    """Per-generation wall times and (best, mean) fitness of the middleware-free run."""
+def in_process(values: dict, generations: int) -> tuple[list[tuple[float, float]],
+                                                        list[tuple[float, float]]]:
+    """Per-generation (wall, evaluation) seconds and (best, mean) fitness of the
+    middleware-free run."""
     cores = os.sched_getaffinity(0)
     os.sched_setaffinity(0, {min(cores)})
     try:
@@ -71,11 +75,12 @@ def in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[
         os.sched_setaffinity(0, cores)  # the node processes started later inherit the mask
 
 
-def _in_process(values: dict, generations: int) -> tuple[list[float], list[tuple[float, float]]]:
+def _in_process(values: dict, generations: int) -> tuple[list[tuple[float, float]],
+                                                         list[tuple[float, float]]]:
     task = task_for(values["task"], yaml.safe_load(values["task_options"]) or {})
     run = evolve_locally(resolve(values, task), task, generations)
-    return [g.wall_s for g in run], [(float(g.fitness.max()), float(g.fitness.mean()))
-                                     for g in run]
+    return ([(g.wall_s, g.row.eval_seconds) for g in run],
+            [(float(g.fitness.max()), float(g.fitness.mean())) for g in run])
 
 
 def distributed(params_path: Path, overrides: dict[str, str], generations: int,
@@ -130,13 +135,16 @@ def main() -> None:
     values = values_of(read_params(args.params), overrides)
     family = family_of(values["task"])
 
-    walls, fitness = in_process(values, args.generations)
+    times, fitness = in_process(values, args.generations)
     rows, traces = distributed(args.params, overrides, args.generations, args.evaluators,
                                family)
     same = fitness == [(r["fitness_best"], r["fitness_mean"]) for r in rows]
     steady = slice(WARM_UP, None)
-    base = sum(walls[steady])
-    wall = sum(r["generation_wall_s"] for r in rows[steady])
+    base = sum(wall for wall, _ in times[steady])
+    base_outside = base - sum(evaluation for _, evaluation in times[steady])
+    # from the last warm-up generation's end to the last one's: a composed run publishes a
+    # generation's statistics after its period ends (generation_wall_s), so their sum misses that
+    wall = rows[-1]["stamp"] - rows[WARM_UP - 1]["stamp"]
     evals = sum(r["eval_seconds"] for r in rows[steady])
     steps = rows[-1]["steps_used"] - rows[WARM_UP - 1]["steps_used"]
     print(f"task {values['task']}, popsize {values.get('popsize')}, "
@@ -148,18 +156,25 @@ def main() -> None:
     print(f"{served}: {wall:8.3f} s  ({steps / wall:10.0f} "
           f"env-steps/s, {(args.generations - WARM_UP) / wall:.2f} generations/s)")
     print(f"speed-up              : {base / wall:8.2f}  (target >= 1.9 with 2 evaluators)")
+    timed = args.generations - WARM_UP
     if args.in_process:  # the evaluation's own time, measured in the same process
         print(f"not in evaluation     : {100 * (1 - evals / wall):8.1f} %  "
-              f"({1000 * (wall - evals) / (args.generations - WARM_UP):.2f} ms a generation: "
-              f"what the node adds to the loop; target <= 2 ms)")
+              f"({1000 * (wall - evals) / timed:.2f} ms a generation; the one-core loop's "
+              f"own {1000 * base_outside / timed:.2f} ms: planning, conclusion, statistics)")
+        print(f"the node adds         : {1000 * (wall - evals - base_outside) / timed:8.2f} ms "
+              f"a generation (publications, the bag, files; target <= 2 ms)")
     else:
         print(f"not in evaluation     : {100 * (1 - evals / (args.evaluators * wall)):8.1f} %"
               f"  (target <= 5 %)")
-    timed = args.generations - WARM_UP  # from the stamp of the last warm-up generation on
+    # CPU from the stamp of the last warm-up generation on
     for role, trace in traces.items():
         cpu = trace.between(rows[WARM_UP - 1]["stamp"], rows[-1]["stamp"])
         print(f"{role + ' CPU':22s}: {1000 * cpu / timed:8.2f} ms a generation (steady "
               f"state; {trace.samples[-1][1]:.1f} s in all, start-up included)")
+        if args.in_process:  # its threads too (the run directory's writes), not wall time
+            beyond = cpu - evals - base_outside
+            print(f"{'  not in evaluation':22s}: {1000 * beyond / timed:8.2f} ms a generation "
+                  f"beyond the one-core loop's own (target <= 2 ms)")
 
 
 if __name__ == "__main__":

@@ -51,13 +51,16 @@ def evolve_locally(config: RunConfig, task: Task,
         t0 = time.perf_counter()
         plan = evolution.plan()
         results = evolution.new_results(plan)
+        evaluating = time.perf_counter()  # what the node's evaluate_generation times
         batch = evaluate(task, work_of(config, plan), plan.candidate_ids)
         results.store_batch(plan.candidate_ids, batch)
+        results.eval_seconds += time.perf_counter() - evaluating
         champion = evolution.conclude(plan, results)
         if evolution.centre_after_update:
             genome, conditions = evolution.centre_evaluation(plan)
             centre = evaluate_genome(task, config.policy, genome, conditions)
             champion = evolution.settle_centre(plan, champion, genome, centre)
+            results.eval_seconds += centre.seconds
         post = None
         if config.post_eval_episodes:
             conditions = post_eval_conditions(config, plan.generation, plan.normaliser)

@@ -143,6 +143,7 @@ class Pipeline:
         concluded.champion = self.evolution.settle_centre(concluded.plan, concluded.champion,
                                                           genome, centre)
         concluded.training_steps += self.evolution.steps_used - before
+        concluded.results.eval_seconds += centre.seconds  # its evaluation time too
 
     @property
     def oldest(self) -> Concluded | None:

@@ -197,3 +197,34 @@ def _same_state(a, b) -> bool:
     if isinstance(a, np.ndarray):
         return np.array_equal(a, b)
     return a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
+
+
+def test_a_generations_eval_seconds_count_its_centre_evaluation():
+    """The centre evaluated after the update is evaluation time of its generation: left out,
+    the node's time outside evaluation (bench_system) counted the double pole's 50 centre
+    episodes as the node's own."""
+    config, task = _config(protocol="paper")
+    assert config.centre_after_update
+    evolution = Evolution(config, task)
+    pipeline = Pipeline(evolution, depth=1)
+    plan = evolution.plan()
+    pipeline.started(plan, 0.0)
+    results = evolution.new_results(plan)
+    results.store_batch(plan.candidate_ids,
+                        evaluate(task, work_of(config, plan), plan.candidate_ids))
+    results.eval_seconds = 0.25
+    concluded = pipeline.conclude(plan, results, now=1.0)
+    genome, centre = _centre(config, task, evolution, plan)
+    pipeline.settle_centre(concluded, genome, dataclasses.replace(centre, seconds=0.5))
+    post = dataclasses.replace(_post(config, task, concluded), seconds=0.125)
+    row = pipeline.finish(post, now=2.0, evaluators_alive=0, stamp=2.0).row
+    assert row.eval_seconds == 0.875
+
+
+def test_the_local_loop_times_its_evaluations():
+    """The one-core loop's rows carry their evaluation time as the node's do (bench_system
+    subtracts the loop's own time outside evaluation from the node's)."""
+    config, task = _config(protocol="paper")
+    for generation in evolve_locally(config, task, 2):
+        row = generation.row
+        assert 0.0 < row.eval_seconds < row.generation_wall_s
