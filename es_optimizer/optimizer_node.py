@@ -64,6 +64,9 @@ from es_tasks.base import Task
 
 #: Lease timeouts an evaluator that let a post-evaluation chunk expire gets no other chunk.
 UNANSWERED_HOLD = 10
+#: A run evaluated here turns the executor (its services, a recorder's acknowledgements) at
+#: most this often between generations.
+SPIN_EVERY_S = 0.05
 
 
 def open_driver(config: RunConfig, task: Task, run_dir: RunDirectory,
@@ -157,8 +160,9 @@ class OptimizerNode(BoundedNode):
     def evolve_here(self) -> None:
         """Every generation evaluated in this process (``evaluate_in_process``): publish it,
         evaluate it, conclude and judge it, publish what it leaves; between generations, the
-        callbacks that came (the recorder's acknowledgements) without waiting."""
-        driver = self.driver
+        callbacks that came (the recorder's acknowledgements) without waiting, at most every
+        ``SPIN_EVERY_S`` (a turn of the executor is ~0.1 ms, a double-pole generation 50 ms)."""
+        driver, spun = self.driver, time.monotonic()
         while not driver.over:
             work = driver.next_work(time.monotonic())
             if work is None:
@@ -172,7 +176,9 @@ class OptimizerNode(BoundedNode):
             post = driver.post_evaluation()
             self.finish_generation(None if post is None
                                    else judge_here(post, self.task, self.config.policy))
-            self.spin_for(0.0)
+            if time.monotonic() - spun >= SPIN_EVERY_S:
+                self.spin_for(0.0)
+                spun = time.monotonic()
 
     def keep_going(self) -> None:
         """One turn: callbacks, lease expiry, post-evaluation chunks, and the generations

@@ -46,11 +46,28 @@ class InstalledDefinitions(Typestore):
 
     def __init__(self) -> None:
         super().__init__(ros2_jazzy)
+        #: Definitions and hashes already made: every bag piece adds its topics again (a
+        #: piece a second), and making them reads the .msg files and walks the types anew.
+        #: A registered type cannot change (rosbags refuses another definition of it).
+        self._definitions: dict[tuple[str, int], tuple[str, str]] = {}
+        self._hashes: dict[str, str] = {}
+
+    def hash_rihs01(self, typename: str) -> str:
+        """rosbags' RIHS01 hash of ``typename``, made once."""
+        if typename not in self._hashes:
+            self._hashes[typename] = super().hash_rihs01(typename)
+        return self._hashes[typename]
 
     def generate_msgdef(self, typename: str, ros_version: int = 1) -> tuple[str, str]:
         """``typename``'s installed definition and those of the messages it nests (depth
         first, each once, in rosbags' order); for ROS 1, or a type whose package is not
-        installed, rosbags' regenerated one. The hash is rosbags' either way."""
+        installed, rosbags' regenerated one. The hash is rosbags' either way. Made once."""
+        key = (typename, ros_version)
+        if key not in self._definitions:
+            self._definitions[key] = self._definition(typename, ros_version)
+        return self._definitions[key]
+
+    def _definition(self, typename: str, ros_version: int) -> tuple[str, str]:
         generated, md5sum = super().generate_msgdef(typename, ros_version)
         if ros_version != 2:
             return generated, md5sum

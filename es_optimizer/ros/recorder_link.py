@@ -18,7 +18,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 
 from es_interfaces.msg import RecorderAck
 from es_optimizer.bag.topics import bag_topic
@@ -38,7 +38,8 @@ class RecorderLink:
                  spin: Callable[[float], None],
                  publishers: dict[str, tuple[Any, type]],
                  authentic: Callable[[Any], bool], local: Recording | None = None) -> None:
-        """``publishers``: topic -> (publisher, message type) of what is re-sent;
+        """``publishers``: topic -> (publisher, message type) of the run's messages, which
+        the link publishes (:meth:`publish`) and re-sends;
         ``authentic``: whether an acknowledgement is the recorder's (its signature);
         ``local``: the run's recording in this process, in place of a recorder node."""
         self.run_id, self.outbox, self.timeout_s = run_id, outbox, timeout_s
@@ -114,8 +115,9 @@ class RecorderLink:
         return len(pending)
 
     def _publish(self, topic: str, data: bytes) -> None:
-        publisher, msg_type = self.publishers[topic]
-        publisher.publish(deserialize_message(data, msg_type))
+        """Publish a serialized message as it is (rclpy's raw publish: subscribers receive
+        the same message) and hand it to the local recording."""
+        self.publishers[topic][0].publish(data)
         self._record(topic, data)
 
     def _record(self, topic: str, data: bytes) -> None:
@@ -138,8 +140,9 @@ class RecorderLink:
 
     # --- the generation cycle ------------------------------------------------------------
 
-    def published(self, topic: str, msg: Any) -> None:
-        """Note a message of a generation in progress (kept once the generation is done).
+    def publish(self, topic: str, msg: Any) -> None:
+        """Publish a message of a generation in progress, serialized once for the topic, the
+        outbox and the local recording, and note it (kept once the generation is done).
         Keyed by the message's generation: generation g+1 is out before g's statistics
         (es_optimizer.run.pipeline)."""
         generation, data = int(msg.generation), serialize_message(msg)
@@ -148,7 +151,7 @@ class RecorderLink:
             if self._first is None:
                 self._first = generation
         self._sent.setdefault(generation, []).append((topic, data))
-        self._record(topic, data)
+        self._publish(topic, data)
 
     def holds_first_generation(self, generation: int) -> bool:
         """Whether ``generation``, the first this process publishes, must stay open: the next

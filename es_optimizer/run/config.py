@@ -82,6 +82,11 @@ PARAMETERS: list[ParamSpec] = [
               "(<runs_dir>/<run_id>/bag, as a recorder node would, as crash-safe) instead of "
               "waiting for a recorder node: a run composed into one process, with "
               "evaluate_in_process (es-experiment --in-process)"),
+    ParamSpec("record_piece_interval_s", 5.0, "with record_in_process: finalise the bag's "
+              "open piece at most this often (a recorder node's piece_interval_s); a crash "
+              "loses no generation whatever it is (the outbox re-sends them), and a reader of "
+              "the running bag sees it this late; each piece costs its writing, ~15 ms "
+              "(docs/speed.md)"),
 ]
 
 #: Most generations in flight: each holds a copy of the algorithm's state for its checkpoint.
@@ -144,6 +149,7 @@ class RunConfig:
     checkpoint_interval_s: float = 1.0
     evaluate_in_process: bool = False
     record_in_process: bool = False
+    record_piece_interval_s: float = 5.0
     centre_after_update: bool = False
     post_eval_feeds_normaliser: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
@@ -193,6 +199,7 @@ def _check_values(config: RunConfig, task: Any) -> None:
     _finite("recorder_timeout_s", config.recorder_timeout_s, 0.1)
     _finite("log_interval_s", config.log_interval_s, 0.0)
     _finite("checkpoint_interval_s", config.checkpoint_interval_s, 0.0)
+    _finite("record_piece_interval_s", config.record_piece_interval_s, 0.0)
     try:
         num_params = policies.num_params(config.policy, task.obs_dim, task.act_dim)
     except (ValueError, TypeError, KeyError) as exc:
@@ -285,6 +292,7 @@ def resolve(values: dict[str, Any], task: Any) -> RunConfig:
         checkpoint_interval_s=float(values["checkpoint_interval_s"]),
         evaluate_in_process=bool(values["evaluate_in_process"]),
         record_in_process=bool(values["record_in_process"]),
+        record_piece_interval_s=float(values["record_piece_interval_s"]),
         centre_after_update=bool(unset_or("centre_after_update", chosen.centre_after_update)),
         post_eval_feeds_normaliser=bool(unset_or("post_eval_feeds_normaliser",
                                                  chosen.post_eval_feeds_normaliser)),

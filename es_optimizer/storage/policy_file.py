@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from es_optimizer import fast_yaml
 from es_optimizer.run.records import BestPolicy, FinalTest
 from es_tasks.base import Normaliser
 
@@ -38,7 +38,7 @@ def save_policy(run_dir: Path, meta: dict[str, Any], genome: np.ndarray,
     with open(tmp, "wb") as handle:
         np.savez(handle, **arrays)
     os.replace(tmp, run_dir / ARRAYS_NAME)
-    text = yaml.safe_dump({**meta, "arrays": ARRAYS_NAME, "genome_length": int(genome.size)},
+    text = fast_yaml.dump({**meta, "arrays": ARRAYS_NAME, "genome_length": int(genome.size)},
                           sort_keys=False)
     tmp = run_dir / (YAML_NAME + ".tmp")
     tmp.write_text(text)
@@ -70,7 +70,7 @@ def save_final_test(run_dir: Path, test: FinalTest) -> Path:
     """Write ``final_test.yaml`` (atomically) and return its path."""
     target = Path(run_dir) / FINAL_TEST_NAME
     tmp = target.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump(test.summary(), sort_keys=False))
+    tmp.write_text(fast_yaml.dump(test.summary(), sort_keys=False))
     os.replace(tmp, target)
     return target
 
@@ -78,7 +78,7 @@ def save_final_test(run_dir: Path, test: FinalTest) -> Path:
 def load_policy(run_dir: Path) -> dict[str, Any]:
     """The saved policy: its metadata with ``genome`` (and ``obs_mean``/``obs_std``,
     ``action_low``/``action_high`` where saved) arrays."""
-    meta = yaml.safe_load((Path(run_dir) / YAML_NAME).read_text())
+    meta = fast_yaml.load((Path(run_dir) / YAML_NAME).read_text())
     with np.load(Path(run_dir) / meta["arrays"]) as arrays:
         meta.update({name: arrays[name] for name in arrays.files})
     return meta

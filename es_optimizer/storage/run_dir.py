@@ -27,7 +27,7 @@ RESUME_MAY_CHANGE = frozenset({
     "total_steps", "max_generations", "final_test_episodes", "resume", "run_id", "runs_dir",
     "lease_timeout_s", "heartbeat_timeout_s", "log_interval_s", "wait_for_recorder",
     "recorder_timeout_s", "pipeline_depth", "checkpoint_interval_s", "evaluate_in_process",
-    "record_in_process",
+    "record_in_process", "record_piece_interval_s",
 })
 
 

@@ -38,9 +38,9 @@ def test_a_local_recording_acknowledges_what_its_bag_holds(tmp_path):
         link = _link(node, tmp_path)
         assert link.heard and link.completed == -1  # no recorder to wait for
         for g in range(3):
-            link.published(names.GENERATION, Generation(run_id="r", generation=g))
+            link.publish(names.GENERATION, Generation(run_id="r", generation=g))
             assert not link.holds_first_generation(g)  # written as it was published
-            link.published(names.STATS, _stats(g))
+            link.publish(names.STATS, _stats(g))
             link.generation_done(g)
         assert link.completed == 0  # the first piece at once, the next after the interval
         assert link.wait_on_disk(2) and link.completed == 2  # the run's end: no interval
