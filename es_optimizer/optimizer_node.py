@@ -137,7 +137,7 @@ class OptimizerNode(BoundedNode):
     # --- the generation loop --------------------------------------------------------------
 
     def spin_for(self, seconds: float) -> None:
-        spinning.spin_once(self, timeout_sec=seconds)
+        self.roster.lanes.spin_once(seconds, self.get_logger().warning)
 
     def evolve(self) -> None:
         """Every generation: hand it out, wait for its results (the first also for the

@@ -22,10 +22,11 @@ from collections.abc import Callable, Collection
 from functools import partial
 from typing import Any
 
+from rclpy._rclpy_pybind11 import InvalidHandle
 from rclpy.node import Node
 
 from es_interfaces.srv import RequestWork, SubmitResults
-from es_optimizer.ros import names
+from es_optimizer.ros import names, spinning
 from es_optimizer.ros.qos import SERVICE
 
 #: Most lanes one optimizer keeps open. Every lane is two services in the optimizer's wait
@@ -43,6 +44,7 @@ class Lanes:
         self._callbacks = (on_request_work, on_submit_results)
         self._open: dict[str, tuple[Any, Any]] = {}
         self.refused = 0  # lanes not opened because the cap was reached
+        self.closed = 0  # lanes closed so far
 
     def __contains__(self, evaluator_id: str) -> bool:
         return evaluator_id in self._open
@@ -73,3 +75,19 @@ class Lanes:
         for evaluator_id in [e for e in self._open if e not in keep]:
             for service in self._open.pop(evaluator_id):
                 self.node.destroy_service(service)
+            self.closed += 1
+
+    def spin_once(self, timeout_sec: float, warn: Callable[[str], None]) -> None:
+        """The node's :func:`~es_optimizer.ros.spinning.spin_once`, where a request that was
+        queued on a lane closed since is dropped. The events executor keeps a ready request's
+        event after its service is destroyed and still runs it: the reply then raises
+        InvalidHandle out of the spin (a full-budget study run, resumed from a two-hour pause
+        of its process group, closed its evaluators' lanes with their requests queued). The
+        evaluator's call times out and it asks again on the run-wide pair."""
+        try:
+            spinning.spin_once(self.node, timeout_sec)
+        except InvalidHandle:
+            if not self.closed or not self.node.context.ok():  # a stop, or not a lane's
+                raise
+            warn("dropped a request that was queued on a lane closed since; its evaluator "
+                 "asks again")
